@@ -1,0 +1,270 @@
+"""The plant: two arms and a ball in closed chain, integrated in full coordinates.
+
+Eqs. (5)-(6) of Paljug, Yun, Kumar 1992 with the rolling constraints of
+:mod:`controller.contact`. At every evaluation the contact forces come out of
+the constrained equations (a KKT solve):
+
+    [ M  -A' ] [ q_ddot ]   [ B tau + tau_f - h                   ]
+    [ A   0  ] [ lambda ] = [ -A_dot q_dot - 2 a A q_dot - a^2 C  ]
+
+(Baumgarte terms with rate ``a``; zero by default because every step ends with
+a projection onto ``C(q) = 0`` and ``A q_dot = 0``, which keeps the drift at
+round-off, far below 1e-9 m). Fixed-step RK4 with the torque held (zero-order
+hold) over each control period, split into ``substeps``.
+
+Unilateral conditions, Eqs. (15)-(16): after every substep the normal force
+``f_i . n_i`` and the friction ratio are checked. A negative normal force is a
+*separation* event, a force outside the cone a *slip* event, a contact beyond
+the palm's half-length a *palm-edge* event. The integration goes on with the
+bilateral rolling model and the run is *flagged*: each event (start time, end
+time, contact, worst value) is recorded; after an event the trajectory is no
+longer physical, which the metrics say.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from controller.arms import System
+from controller.contact import NQ, B_matrix, constraints, mass_and_bias, palm_quantities
+
+
+def _kkt(q, qd, tau_total, p, c, alpha):
+    """Symbolic KKT solve by the Schur complement (M is block diagonal, cheap to invert)."""
+    C = constraints(q, p, c)
+    A = ca.jacobian(C, q)
+    Adqd = ca.jtimes(A @ qd, q, qd)  # A_dot q_dot
+    M, h = mass_and_bias(q, qd, p)
+    Minv = ca.diagcat(ca.inv(M[0:3, 0:3]), ca.inv(M[3:6, 3:6]),
+                      ca.diag(1.0 / ca.diag(M[6:9, 6:9])))
+    rhs = B_matrix() @ tau_total - h
+    S = A @ Minv @ A.T
+    # A q_ddot = -A_dot q_dot - 2 a A q_dot - a^2 C  with  q_ddot = Minv (rhs + A' lambda)
+    lam = ca.solve(S, -Adqd - 2 * alpha * (A @ qd) - alpha**2 * C - A @ Minv @ rhs)
+    qdd = Minv @ (rhs + A.T @ lam)
+    return C, A, M, Minv, qdd, lam
+
+
+def build_full_model():
+    """Compile the plant: x = (q, qd, tau_total, p, c, alpha) -> (q_ddot, lambda, geometry, C)."""
+    x = ca.SX.sym("x", NQ + NQ + 6 + 33 + 2 + 1)
+    q, qd, tau, p, c, alpha = ca.vertsplit(x, [0, 9, 18, 24, 57, 59, 60])
+    C, A, M, Minv, qdd, lam = _kkt(q, qd, tau, p, c, alpha)
+    (n1, t1, P1, d1), (n2, t2, P2, d2) = palm_quantities(q, p, c)
+    geo = ca.vertcat(n1, t1, P1, d1, n2, t2, P2, d2)  # 14
+    acc = ca.Function("plant_accelerations", [x], [ca.vertcat(qdd, lam, geo, C)])
+    # projection: one Gauss-Newton step on C(q) = 0, mass-weighted projection of q_dot
+    q_new = q - A.T @ ca.solve(A @ A.T, C)
+    qd_new = qd - Minv @ A.T @ ca.solve(A @ Minv @ A.T, A @ qd)
+    proj = ca.Function("plant_projection", [x], [ca.vertcat(q_new, qd_new, C)])
+    energy = ca.Function("plant_kinetic", [x], [0.5 * ca.dot(qd, M @ qd)])
+    return acc, proj, energy
+
+
+_FULL = None
+
+
+def full_model():
+    global _FULL
+    if _FULL is None:
+        _FULL = build_full_model()
+    return _FULL
+
+
+@dataclass
+class ContactState:
+    """Contact forces and geometry at one instant (world frame)."""
+
+    f1: np.ndarray  # force of palm 1 on the object [N]
+    f2: np.ndarray
+    normal: np.ndarray  # (2,) f_i . n_i [N], Eq. (15)
+    tangential: np.ndarray  # (2,) f_i . t_i [N]
+    n1: np.ndarray
+    n2: np.ndarray
+    P1: np.ndarray
+    P2: np.ndarray
+    d: np.ndarray  # (2,) contact coordinates [m]
+
+    @property
+    def e12(self) -> np.ndarray:
+        v = self.P2 - self.P1
+        return v / np.linalg.norm(v)
+
+    @property
+    def friction_angle(self) -> np.ndarray:
+        """Signed angle of f_i from the normal n_i [rad]."""
+        return np.arctan2(self.tangential, self.normal)
+
+    @property
+    def f_cc(self) -> float:
+        """Critical contact force, Eq. (19) [N]."""
+        e = self.e12
+        return float(min(e @ self.f1, -e @ self.f2))
+
+
+@dataclass
+class Event:
+    kind: str  # "slip" | "separation" | "palm_edge"
+    contact: int  # 1 or 2
+    t_start: float
+    t_end: float
+    worst: float  # slip: max |f_t|/f_n - mu; separation: min f_n [N]; edge: max |d| [m]
+
+    def as_dict(self) -> dict:
+        return dict(kind=self.kind, contact=self.contact, t_start=self.t_start,
+                    t_end=self.t_end, worst=self.worst)
+
+
+@dataclass
+class EventLog:
+    events: list[Event] = field(default_factory=list)
+    _open: dict = field(default_factory=dict)
+
+    def update(self, t: float, kind: str, contact: int, active: bool, value: float,
+               worse) -> None:
+        key = (kind, contact)
+        ev = self._open.get(key)
+        if active:
+            if ev is None:
+                ev = Event(kind, contact, t, t, value)
+                self._open[key] = ev
+                self.events.append(ev)
+            ev.t_end = t
+            ev.worst = worse(ev.worst, value)
+        elif ev is not None:
+            del self._open[key]
+
+    def count(self, kind: str) -> int:
+        return sum(e.kind == kind for e in self.events)
+
+
+class Plant:
+    """Closed-chain plant with the *true* parameters.
+
+    Parameters
+    ----------
+    system: true parameters.
+    c: rolling constants c_i of Section 2.3 [m].
+    coulomb: Coulomb friction torque per joint (6,) [N m], or None; smoothed as
+        ``-F tanh(theta_dot / eps)`` with ``eps`` [rad/s].
+    baumgarte: Baumgarte rate a [1/s] (0: projection only).
+    """
+
+    def __init__(self, system: System, c: np.ndarray, coulomb: np.ndarray | None = None,
+                 eps: float = 0.01, baumgarte: float = 0.0):
+        self.system = system
+        self.p = system.vector()
+        self.c = np.asarray(c, dtype=float)
+        self.coulomb = None if coulomb is None else np.asarray(coulomb, dtype=float)
+        self.eps = eps
+        self.alpha = baumgarte
+        self.acc, self.proj, self.kin = full_model()
+        self.B = np.asarray(B_matrix())
+        self.events = EventLog()
+        self.max_drift = 0.0  # largest |C(q)| left after projection [m]
+        self.max_step_defect = 0.0  # largest |C(q)| an RK4 step leaves before projection [m]
+        self.mu = system.ball.mu
+
+    # -------------------------------------------------------------- dynamics
+    def _x(self, q, qd, tau):
+        return np.concatenate([q, qd, tau, self.p, self.c, [self.alpha]])
+
+    def friction_torque(self, qd: np.ndarray) -> np.ndarray:
+        if self.coulomb is None:
+            return np.zeros(6)
+        return -self.coulomb * np.tanh(qd[:6] / self.eps)
+
+    def accelerations(self, q, qd, tau):
+        """q_ddot (9,), lambda (4,) and geometry (14,) from the KKT system above."""
+        tau_total = tau + self.friction_torque(qd) if self.coulomb is not None else tau
+        out = np.asarray(self.acc(self._x(q, qd, tau_total))).ravel()
+        return out[0:9], out[9:13], out[13:27]
+
+    def contact_state(self, lam: np.ndarray, geo: np.ndarray) -> ContactState:
+        n1, t1, P1, d1 = geo[0:2], geo[2:4], geo[4:6], geo[6]
+        n2, t2, P2, d2 = geo[7:9], geo[9:11], geo[11:13], geo[13]
+        f1 = lam[0] * n1 + lam[1] * t1
+        f2 = lam[2] * n2 + lam[3] * t2
+        return ContactState(f1, f2, np.array([lam[0], lam[2]]), np.array([lam[1], lam[3]]),
+                            n1, n2, P1, P2, np.array([d1, d2]))
+
+    def contact(self, q, qd, tau) -> tuple[np.ndarray, ContactState]:
+        qdd, lam, geo = self.accelerations(q, qd, tau)
+        return qdd, self.contact_state(lam, geo)
+
+    def residual(self, q) -> np.ndarray:
+        """C(q) (4,) [m]."""
+        return np.asarray(self.acc(self._x(q, np.zeros(9), np.zeros(6)))).ravel()[27:31]
+
+    # ------------------------------------------------------------ projection
+    def project(self, q, qd, tol: float = 1e-13, max_iter: int = 4):
+        """Gauss-Newton onto C(q) = 0, then the mass-weighted projection of q_dot on A q_dot = 0."""
+        for it in range(max_iter):
+            out = np.asarray(self.proj(self._x(q, qd, np.zeros(6)))).ravel()
+            C = out[18:22]
+            if it == 0:
+                self.max_step_defect = max(self.max_step_defect, float(np.max(np.abs(C))))
+            q, qd = out[0:9], out[9:18]
+            if np.max(np.abs(C)) < tol:
+                break
+        C = out[18:22]  # residual before the last (tiny) correction: an upper bound
+        self.max_drift = max(self.max_drift, float(np.max(np.abs(C))))
+        return q, qd
+
+    # ------------------------------------------------------------- stepping
+    def check(self, t: float, cs: ContactState, half_length: float) -> None:
+        """Eqs. (15)-(16) and the palm edges; records events."""
+        for i in range(2):
+            fn, ft = cs.normal[i], cs.tangential[i]
+            self.events.update(t, "separation", i + 1, fn < 0.0, fn, min)
+            ratio = abs(ft) / fn if fn > 0 else np.inf
+            self.events.update(t, "slip", i + 1, fn >= 0.0 and ratio > self.mu,
+                               ratio - self.mu, max)
+            self.events.update(t, "palm_edge", i + 1, abs(cs.d[i]) > half_length,
+                               abs(cs.d[i]), max)
+
+    def step(self, t: float, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, dt: float,
+             substeps: int = 1):
+        """Advance by dt with tau held; returns (q, qd, q_ddot at start, contact at start)."""
+        h = dt / substeps
+        first = None
+        half = self.system.palm_half_length
+        for k in range(substeps):
+            qdd1, lam, geo = self.accelerations(q, qd, tau)
+            cs = self.contact_state(lam, geo)
+            self.check(t + k * h, cs, half)
+            if first is None:
+                first = (qdd1, cs)
+            k1q, k1v = qd, qdd1
+            k2q, k2v = qd + 0.5 * h * k1v, self.accelerations(q + 0.5 * h * k1q, qd + 0.5 * h * k1v, tau)[0]
+            k3q, k3v = qd + 0.5 * h * k2v, self.accelerations(q + 0.5 * h * k2q, qd + 0.5 * h * k2v, tau)[0]
+            k4q, k4v = qd + h * k3v, self.accelerations(q + h * k3q, qd + h * k3v, tau)[0]
+            q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+            qd = qd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+            q, qd = self.project(q, qd)
+        return q, qd, first[0], first[1]
+
+    def energy(self, q, qd) -> float:
+        """Kinetic plus gravitational energy [J] (gravity from the system's vector)."""
+        return float(self.kin(self._x(q, qd, np.zeros(6)))) + self.potential(q)
+
+    def potential(self, q) -> float:
+        from controller.arms import link_coms, unpack
+
+        a1, a2, obj = unpack(self.p)
+        g = obj["g"]
+        V = -obj["m"] * (g[0] * q[6] + g[1] * q[7])
+        for th, arm in ((q[0:3], a1), (q[3:6], a2)):
+            coms, _ = link_coms([float(x) for x in th], arm)
+            for j in range(3):
+                V -= arm["m"][j] * (g[0] * float(coms[j][0]) + g[1] * float(coms[j][1]))
+        return float(V)
+
+    def constraint_jacobian(self, q) -> np.ndarray:
+        """A(q) = dC/dq (4x9), exact (AD)."""
+        from controller.contact import constraint_jacobian
+
+        return np.asarray(constraint_jacobian(q, self.p, self.c))

@@ -1,0 +1,161 @@
+"""The controller's model: task-space dynamics, Eqs. (7)-(14) of Paljug, Yun, Kumar 1992.
+
+``zeta = (x_O, y_O, phi_O, phi_1, phi_2)`` [m, m, rad, rad, rad] (Section 2.3):
+
+    zeta_ddot = f(zeta, zeta_dot) + g(zeta) tau          Eq. (7)
+    F_1       = a(zeta, zeta_dot) + b(zeta) tau          Eqs. (8), (12)
+
+How it is built. With rolling the system is holonomic of mobility 5, so the
+full coordinates are an explicit function ``q = q(zeta)``: the palm centre is
+``E_i = r_O - R n_i - d_i t_i`` with ``d_i = R (phi_O - phi_i) + c_i`` and the
+joint angles follow from the analytic inverse kinematics on the chosen elbow
+branch. Then ``q_dot = J zeta_dot``, ``q_ddot = J zeta_ddot + J_dot zeta_dot``
+and projecting Eqs. (5)-(6) onto the constraint manifold (``J' A' = 0``)
+eliminates the contact forces:
+
+    U = J' M J                       (task-space inertia, the U of Eq. (11))
+    f = -U^-1 J' (h + M J_dot zeta_dot),   g = U^-1 J' B
+
+This is the elimination of Eqs. (9)-(11) done in one step; it needs no inverse
+of the arm Jacobians J_i, so it holds at arm singularities too. The contact
+forces follow from Eq. (5)-(6) once ``q_ddot`` is known,
+``lambda = (A A')^-1 A (M q_ddot + h - B tau)``, which is Eqs. (12)-(13).
+
+The model takes its own parameter vector (:meth:`System.vector`), so the plant
+can run with the true parameters and the controller with its estimates.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from controller.arms import System, inverse_kinematics, unpack
+from controller.contact import B_matrix, constraint_jacobian, mass_and_bias, palm_quantities
+
+
+def q_of_zeta(zeta, p, c, branches):
+    """Full coordinates q (9,) of a task-space point, and the IK cosines (for reach checks)."""
+    a1, a2, obj = unpack(p)
+    r = zeta[0:2]
+    R = obj["R"]
+    ths, cos2 = [], []
+    for k, arm in enumerate((a1, a2)):
+        phi = zeta[3 + k]
+        n = ca.vertcat(ca.cos(phi), ca.sin(phi))
+        t = ca.vertcat(-ca.sin(phi), ca.cos(phi))
+        d = R * (zeta[2] - phi) + c[k]  # Section 2.3
+        E = r - R * n - d * t
+        th, c2 = inverse_kinematics(E, phi, arm, branches[k])
+        ths.append(th)
+        cos2.append(c2)
+    return ca.vertcat(ths[0], ths[1], zeta[0:3]), ca.vertcat(*cos2)
+
+
+def build_task_space(branches: tuple[int, int]):
+    """Compile the task-space model and the Lie derivatives the controller needs."""
+    x = ca.SX.sym("x", 5 + 5 + 6 + 33 + 2)
+    zeta, zd, tau, p, c = ca.vertsplit(x, [0, 5, 10, 16, 49, 51])
+    q, cos2 = q_of_zeta(zeta, p, c, branches)
+    J = ca.jacobian(q, zeta)
+    qd = J @ zd
+    Jdzd = ca.jtimes(qd, zeta, zd)  # J_dot zeta_dot
+    M, h = mass_and_bias(q, qd, p)
+    B = B_matrix()
+    U = J.T @ M @ J  # Eq. (11)
+    f = -ca.solve(U, J.T @ (h + M @ Jdzd))  # Eq. (7)
+    g = ca.solve(U, J.T @ B)  # Eq. (7)
+    zdd = f + g @ tau
+    qdd = J @ zdd + Jdzd
+    A = constraint_jacobian(q, p, c)
+    lam = ca.solve(A @ A.T, A @ (M @ qdd + h - B @ tau))  # Eqs. (12)-(13)
+    (n1, t1, P1, _), (n2, t2, P2, _) = palm_quantities(q, p, c)
+    F1 = lam[0] * n1 + lam[1] * t1
+    F2 = lam[2] * n2 + lam[3] * t2
+    a = ca.substitute(F1, tau, ca.DM.zeros(6))
+    b = ca.jacobian(F1, tau)
+    a2 = ca.substitute(F2, tau, ca.DM.zeros(6))
+    b2 = ca.jacobian(F2, tau)
+    e = P2 - P1
+    e12 = e / ca.norm_2(e)
+
+    model = ca.Function(
+        "task_space", [x],
+        [ca.vertcat(*[ca.vec(o) for o in (f, g, a, b, a2, b2, e12, q, qd, cos2)])],
+    )
+
+    # Section 3.2: state x = (zeta, zeta_dot, tau), xi = (zeta_dot, f + g tau, 0), eta = (0, 0, I).
+    x12 = ca.vertcat(zeta, zd)
+    xi12 = ca.vertcat(zd, zdd)
+    y2 = ca.dot(e12, F1)  # Eq. (23)
+    L3y1 = ca.jtimes(zdd, x12, xi12)  # L_xi^3 y1 (the tau part of xi is zero)
+    L1y2 = ca.jtimes(y2, x12, xi12)  # L_xi y2
+    Phi = ca.vertcat(g, ca.jacobian(y2, tau))  # decoupling matrix, Eq. (25)
+    control = ca.Function(
+        "control_terms", [x],
+        [ca.vertcat(*[ca.vec(o) for o in (Phi, L3y1, L1y2, zdd, y2, F1, F2, e12)])],
+    )
+    return model, control
+
+
+_CACHE: dict = {}
+
+
+def compiled(branches: tuple[int, int]):
+    key = tuple(int(b) for b in branches)
+    if key not in _CACHE:
+        _CACHE[key] = build_task_space(key)
+    return _CACHE[key]
+
+
+@dataclass
+class TaskSpaceTerms:
+    f: np.ndarray
+    g: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    a2: np.ndarray
+    b2: np.ndarray
+    e12: np.ndarray
+    q: np.ndarray
+    q_dot: np.ndarray
+
+
+class TaskSpaceModel:
+    """The controller's model of the closed chain, with its own (estimated) parameters.
+
+    Parameters
+    ----------
+    system: the parameters the controller believes.
+    c: rolling constants c_i [m] (Section 2.3).
+    branches: elbow branch of each arm (+1/-1), the sign of theta_i2.
+    """
+
+    def __init__(self, system: System, c, branches: tuple[int, int]):
+        self.system = system
+        self.p = system.vector()
+        self.c = np.asarray(c, dtype=float)
+        self.branches = tuple(int(b) for b in branches)
+        self._model, self._control = compiled(self.branches)
+
+    def terms(self, zeta, zeta_dot) -> TaskSpaceTerms:
+        x = np.concatenate([zeta, zeta_dot, np.zeros(6), self.p, self.c])
+        o = np.asarray(self._model(x)).ravel()
+        f, g, a, b = o[0:5], o[5:35].reshape(6, 5).T, o[35:37], o[37:49].reshape(6, 2).T
+        a2, b2, e12 = o[49:51], o[51:63].reshape(6, 2).T, o[63:65]
+        q, qd, cos2 = o[65:74], o[74:83], o[83:85]
+        if np.any(np.abs(cos2) > 1):
+            raise ValueError(f"task-space point out of reach of the arms (cos theta_2 = {cos2.ravel()})")
+        return TaskSpaceTerms(f, g, a, b, a2, b2, e12, q, qd)
+
+    def control_terms(self, zeta, zeta_dot, tau):
+        """(Phi, L, z3, y2, F1, F2, e12) of Eqs. (22)-(25), numpy arrays."""
+        x = np.concatenate([zeta, zeta_dot, tau, self.p, self.c])
+        o = np.asarray(self._control(x)).ravel()
+        Phi = o[0:36].reshape(6, 6).T  # CasADi is column-major
+        return Phi, o[36:42], o[42:47], float(o[47]), o[48:50], o[50:52], o[52:54]
+
+    def q(self, zeta) -> np.ndarray:
+        return self.terms(zeta, np.zeros(5)).q
