@@ -1,0 +1,149 @@
+"""Nonlinear dynamic state feedback, Section 3.2 of Paljug, Yun, Kumar 1992.
+
+State ``x = (zeta, zeta_dot, tau)`` with the torques as states, ``u = tau_dot``
+(Eq. (21)); outputs ``y1 = zeta`` (relative degree 3) and ``y2 = e12' F_1``
+(relative degree 1), Eqs. (22)-(23). The feedback ``u = alpha + beta v`` of
+Eq. (24) solves Eq. (25),
+
+    Phi u = v - [L_xi^3 y1; L_xi y2],   Phi = [L_eta L_xi^2 y1; L_eta y2] = [g; e12' b],
+
+and leaves the linear decoupled chains of Eqs. (26)-(28): ``y1''' = v1``,
+``y2' = v2``. The outer loop places the poles (Section 5): ``(s + 10)^3`` for
+each position output and ``s + 10`` for the force,
+
+    v1 = y1d''' + k2 (y1d'' - z3) + k1 (y1d' - z2) + k0 (y1d - z1),  (k0, k1, k2) = (1000, 300, 30)
+    v2 = y2d'   + kf (y2d - y2),                                      kf = 10 [1/s]
+
+The Lie derivatives come from the compiled model (:mod:`controller.task_space`,
+exact forward-mode AD). A singular or ill-conditioned ``Phi`` raises
+:class:`DecouplingError` instead of producing a blow-up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.task_space import TaskSpaceModel
+
+
+class ControllerError(Exception):
+    """Base error of :mod:`controller`."""
+
+
+class DecouplingError(ControllerError):
+    """The decoupling matrix Phi of Eq. (25) is singular or ill-conditioned."""
+
+    def __init__(self, condition: float, limit: float, t: float | None = None):
+        self.condition = condition
+        self.limit = limit
+        self.t = t
+        at = "" if t is None else f" at t = {t:.3f} s"
+        super().__init__(f"decoupling matrix Phi of Eq. (25) is ill-conditioned{at}: "
+                         f"cond = {condition:.3g} > {limit:.3g}")
+
+
+def poles_to_gains(pole: float = -10.0) -> tuple[float, float, float]:
+    """(k0, k1, k2) of s^3 + k2 s^2 + k1 s + k0 = (s - pole)^3."""
+    a = -pole
+    return a**3, 3 * a**2, 3 * a
+
+
+@dataclass
+class Reference:
+    """Set-points at one control instant.
+
+    zeta_d, zeta_d_dot, zeta_d_ddot, zeta_d_dddot: (5,) desired task-space
+    trajectory and derivatives; y2_d [N], y2_d_dot [N/s]: desired e12' F_1.
+    """
+
+    zeta_d: np.ndarray
+    zeta_d_dot: np.ndarray
+    zeta_d_ddot: np.ndarray
+    zeta_d_dddot: np.ndarray
+    y2_d: float
+    y2_d_dot: float = 0.0
+
+
+@dataclass
+class ControlOutput:
+    u: np.ndarray  # tau_dot [N m / s]
+    z3: np.ndarray  # model zeta_ddot [m/s^2, rad/s^2]
+    y2: float  # e12' F_1 used in the force loop [N]
+    y2_model: float
+    F1: np.ndarray  # model F_1 [N]
+    F2: np.ndarray
+    e12: np.ndarray
+    condition: float
+
+
+class NonlinearController:
+    """Section 3.2 controller on a :class:`TaskSpaceModel` (the controller's estimates).
+
+    Parameters
+    ----------
+    model: the controller's task-space model.
+    position_pole, force_pole: closed-loop poles [1/s] (Section 5: -10 and -10).
+    feedforward_phi: feed the planned phi_1, phi_2 derivatives forward. Off, only
+        the object trajectory's derivatives are fed forward, as in the paper
+        (Figure 8's lag).
+    max_condition: largest accepted condition number of Phi.
+    """
+
+    def __init__(self, model: TaskSpaceModel, position_pole: float = -10.0,
+                 force_pole: float = -10.0, feedforward_phi: bool = False,
+                 max_condition: float = 1e9):
+        self.model = model
+        self.k0, self.k1, self.k2 = poles_to_gains(position_pole)
+        self.kf = -force_pole
+        self.feedforward_phi = feedforward_phi
+        self.max_condition = max_condition
+
+    def decoupling(self, zeta, zeta_dot, tau, t: float | None = None):
+        Phi, L, z3, y2, F1, F2, e12 = self.model.control_terms(zeta, zeta_dot, tau)
+        cond = float(np.linalg.cond(Phi))
+        if not np.isfinite(cond) or cond > self.max_condition:
+            raise DecouplingError(cond, self.max_condition, t)
+        return Phi, L, z3, y2, F1, F2, e12, cond
+
+    def __call__(self, zeta, zeta_dot, tau, ref: Reference, y2_measured: float | None = None,
+                 t: float | None = None) -> ControlOutput:
+        """u = tau_dot of Eqs. (24)-(25) with the pole-placing outer loop."""
+        Phi, L, z3, y2m, F1, F2, e12, cond = self.decoupling(zeta, zeta_dot, tau, t)
+        zd, zdd, zddd = ref.zeta_d_dot.copy(), ref.zeta_d_ddot.copy(), ref.zeta_d_dddot.copy()
+        if not self.feedforward_phi:
+            zd[3:], zdd[3:], zddd[3:] = 0.0, 0.0, 0.0
+        e0 = ref.zeta_d - zeta
+        e0[2:] = (e0[2:] + np.pi) % (2 * np.pi) - np.pi  # angles
+        v1 = zddd + self.k2 * (zdd - z3) + self.k1 * (zd - zeta_dot) + self.k0 * e0  # Eq. (27)
+        y2 = y2m if y2_measured is None else y2_measured
+        v2 = ref.y2_d_dot + self.kf * (ref.y2_d - y2)  # Eq. (27), force chain
+        u = np.linalg.solve(Phi, np.r_[v1, v2] - L)  # Eqs. (24)-(25)
+        return ControlOutput(u, z3, y2, y2m, F1, F2, e12, cond)
+
+    def holding_torque(self, zeta, y2_target: float) -> np.ndarray:
+        """Torques that hold the system at rest at zeta with e12' F_1 = y2_target [N m].
+
+        Solves ``f + g tau = 0`` and ``e12' (a + b tau) = y2_target``: the same
+        matrix Phi of Eq. (25).
+        """
+        T = self.model.terms(zeta, np.zeros(5))
+        Phi = np.vstack([T.g, T.e12 @ T.b])
+        return np.linalg.solve(Phi, np.r_[-T.f, y2_target - T.e12 @ T.a])
+
+
+def f1_e12_desired(f_cc_d: float, mass: float, accel_d: np.ndarray, gravity: np.ndarray,
+                   e12: np.ndarray) -> float:
+    """Eq. (38): the desired f_1 . e12 for a desired critical force f_cc^d [N].
+
+    ``s = (m_O^d r_t^d'' - w_f^d) . e12`` with ``w_f^d = m_O^d g`` (gravity only).
+    """
+    s = float((mass * np.asarray(accel_d) - mass * np.asarray(gravity)) @ e12)
+    return f_cc_d + 0.5 * abs(s) + 0.5 * s  # Eq. (38)
+
+
+def critical_force(f1: np.ndarray, f2: np.ndarray, e12: np.ndarray) -> float:
+    """Eq. (20) (= Eq. (19)) [N]."""
+    a, b = float(e12 @ f1), float(e12 @ f2)
+    return 0.5 * (a - b - abs(a + b))

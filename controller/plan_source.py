@@ -1,0 +1,85 @@
+"""Where the controller gets its plans: one interface, two implementations.
+
+``PlanSource.get_plan(request) -> planner.models.Plan``. The controller imports
+the planner for its types (and, in process, its ``plan`` function) only; the
+HTTP source talks to the service (``POST {url}/v1/plans``) with the same JSON.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import numpy as np
+
+
+class PlanSourceError(Exception):
+    """A plan could not be obtained (planner error, HTTP error, bad response)."""
+
+
+class PlanSource(Protocol):
+    def get_plan(self, request: dict[str, Any]) -> Any:  # -> planner.models.Plan
+        ...
+
+
+class InProcessPlanSource:
+    """Calls ``planner.plan(request)`` in this process (the default)."""
+
+    def get_plan(self, request: dict[str, Any]):
+        try:
+            from planner import plan
+        except ImportError as exc:  # pragma: no cover - the planner is part of the project
+            raise PlanSourceError(f"the planner is not importable: {exc}") from exc
+        try:
+            return plan(request)
+        except Exception as exc:
+            raise PlanSourceError(f"planner failed: {exc}") from exc
+
+
+class HttpPlanSource:
+    """POSTs the request to ``{url}/v1/plans`` and parses the reply into ``planner.models.Plan``."""
+
+    def __init__(self, url: str, timeout: float = 120.0, client=None):
+        self.url = url.rstrip("/")
+        self.timeout = timeout
+        self.client = client
+
+    def get_plan(self, request: dict[str, Any]):
+        import httpx
+
+        from planner.models import Plan
+
+        try:
+            if self.client is not None:
+                r = self.client.post(f"{self.url}/v1/plans", json=request, timeout=self.timeout)
+            else:
+                r = httpx.post(f"{self.url}/v1/plans", json=request, timeout=self.timeout)
+        except httpx.HTTPError as exc:
+            raise PlanSourceError(f"POST {self.url}/v1/plans failed: {exc}") from exc
+        if r.status_code != 200:
+            raise PlanSourceError(f"POST {self.url}/v1/plans: HTTP {r.status_code}: {r.text[:500]}")
+        body = r.json()
+        if isinstance(body, dict) and "plan" in body and "t" not in body:
+            body = body["plan"]
+        try:
+            return Plan.model_validate(body)
+        except Exception as exc:
+            raise PlanSourceError(f"reply is not a Plan: {exc}") from exc
+
+
+FIELDS_N = ("t", "phi1", "phi2", "phi1_dot", "phi2_dot", "phi1_ddot", "phi2_ddot", "f_cc",
+            "f_cc_desired", "friction_angle1", "friction_angle2")
+FIELDS_2 = ("contact1", "contact2", "e12", "f1", "f2", "resultant_force")
+FIELDS_3 = ("pose", "pose_dot", "pose_ddot", "pose_dddot")
+
+
+def plan_arrays(plan) -> dict[str, np.ndarray]:
+    """The plan's columns as numpy arrays (works on a Plan or any object/dict with them)."""
+    get = (lambda k: plan[k]) if isinstance(plan, dict) else (lambda k: getattr(plan, k))
+    out = {}
+    for k in FIELDS_N + FIELDS_2 + FIELDS_3:
+        try:
+            out[k] = np.asarray(get(k), dtype=float)
+        except (KeyError, AttributeError):
+            if k in ("t", "pose", "phi1", "phi2"):
+                raise PlanSourceError(f"plan has no field {k!r}") from None
+    return out
