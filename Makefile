@@ -1,0 +1,34 @@
+# rolling-contacts: two commands set everything up on a fresh machine.
+#   make demo   creates .venv, installs, runs the paper's scenario end to end
+#   make test   creates .venv, installs with the dev extra, runs the whole suite
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-dev
+
+.PHONY: demo test install bench openapi serve lint clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+install: $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/python -m examples.demo
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
+
+bench: $(STAMP)
+	$(BIN)/python -m bench.bench_planner
+
+lint: $(STAMP)
+	$(BIN)/ruff check planner service controller tests bench examples
+
+clean:
+	rm -rf $(VENV) .pytest_cache .hypothesis out

@@ -1,0 +1,393 @@
+"""Critical-contact-force allocation, Section 3.1 and Eqs. (15)-(20).
+
+Build, then solve: :func:`build_problem` turns contacts and a load into a plain
+data problem (:class:`ForceProblem`), a backend solves it into a
+:class:`ForceSolution`.
+
+The problem, for l point contacts with forces f_k (the decision x = [f_1; ...; f_l]):
+
+    minimise   1/2 sum_k |f_k|^2
+    subject to sum_k f_k = f_r,  sum_k (p_k - c) x f_k = m_r         Eqs. (29)-(30)
+               f_k in the friction cone of contact k                  Eqs. (15)-(16)
+               f_k . n_k >= f_min                                     Eq. (15), margin
+               f_1 . e12 >= f_cc^d,  -f_2 . e12 >= f_cc^d  (l = 2)    Eqs. (19), (33)-(34)
+
+Why this objective is the paper's: split f = f_m + f_n into manipulation and
+internal forces (Eq. (18)); the minimum-norm manipulation forces f_m = A^+ w
+are orthogonal to the null space of the balance equations, which holds the
+internal forces, so |f|^2 = |f_m|^2 + |f_n|^2. With f_m fixed by the load,
+minimising |f| picks the smallest internal force that meets the bounds. For
+two contacts the null space is the squeeze (e12, -e12) and one of the two
+critical bounds is then active: min(f_1.e12, -f_2.e12) = f_cc^d, i.e. the
+critical contact force of Eq. (19)-(20) equals its set-point (Eq. (37)) unless
+a friction cone needs more squeeze, in which case f_cc > f_cc^d and the sample
+says so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planner.friction_cone import linear_cone_rows, tangent_basis
+from planner.models import Status
+
+FEAS_TOL = 1e-7  # [N] residual accepted as satisfied when checking a solution
+
+
+@dataclass
+class ForceProblem:
+    """A batch of N allocation problems of the same structure.
+
+    minimise 1/2 |x|^2 s.t. A x = b, G x <= h, ||C_q x|| <= c_q . x (SOC, 3D exact cones).
+
+    Shapes: A (N, m, n), b (N, m), G (N, p, n), h (N, p), C (N, Q, 2, n), c (N, Q, n).
+    ``row_labels[i] = (contact, name)`` for each row of G; ``soc_labels`` likewise.
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    G: np.ndarray
+    h: np.ndarray
+    C: np.ndarray
+    c: np.ndarray
+    row_labels: list[tuple[int | None, str]]
+    soc_labels: list[tuple[int, str]]
+    dim: int
+    contacts: int
+    cone: str  # "linear-exact" (2D), "soc" (3D exact), "pyramid" (3D, k facets)
+    facets: int | None = None
+    infeasible_equalities: np.ndarray | None = None  # (N,) residual of an inconsistent A x = b
+
+    @property
+    def size(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[2]
+
+    @property
+    def has_soc(self) -> bool:
+        return self.C.shape[1] > 0
+
+    def sample(self, i: int) -> "ForceProblem":
+        s = slice(i, i + 1)
+        return ForceProblem(
+            self.A[s], self.b[s], self.G[s], self.h[s], self.C[s], self.c[s],
+            self.row_labels, self.soc_labels, self.dim, self.contacts, self.cone, self.facets,
+            None if self.infeasible_equalities is None else self.infeasible_equalities[s],
+        )
+
+    def subset(self, idx: np.ndarray) -> "ForceProblem":
+        return ForceProblem(
+            self.A[idx], self.b[idx], self.G[idx], self.h[idx], self.C[idx], self.c[idx],
+            self.row_labels, self.soc_labels, self.dim, self.contacts, self.cone, self.facets,
+            None if self.infeasible_equalities is None else self.infeasible_equalities[idx],
+        )
+
+
+@dataclass
+class ForceSolution:
+    """What a backend returns for a :class:`ForceProblem` batch."""
+
+    x: np.ndarray  # (N, n), NaN where no solution
+    status: np.ndarray  # (N,) Status values as strings (lists of Status are converted)
+    iterations: np.ndarray  # (N,)
+    build_time_s: float
+    solve_time_s: float
+    solver: str
+    solver_version: str
+    extras: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not (isinstance(self.status, np.ndarray) and self.status.dtype == object):
+            self.status = np.asarray([getattr(s, "value", s) for s in self.status], dtype=object)
+
+    def infeasible(self) -> np.ndarray:
+        return np.isin(self.status, [Status.infeasible.value, Status.infeasible_inaccurate.value])
+
+
+def det3(M: np.ndarray) -> np.ndarray:
+    """Determinants of a stack of 3 x 3 matrices (..., 3, 3), by the triple product."""
+    return np.einsum("...i,...i->...", M[..., 0, :], np.cross(M[..., 1, :], M[..., 2, :]))
+
+
+def cross_matrix(r: np.ndarray) -> np.ndarray:
+    """Rows mapping a force to its moment r x f: (..., 1, 2) in 2D, (..., 3, 3) in 3D."""
+    if r.shape[-1] == 2:
+        return np.stack([-r[..., 1], r[..., 0]], axis=-1)[..., None, :]
+    z = np.zeros(r.shape[:-1])
+    return np.stack(
+        [
+            np.stack([z, -r[..., 2], r[..., 1]], axis=-1),
+            np.stack([r[..., 2], z, -r[..., 0]], axis=-1),
+            np.stack([-r[..., 1], r[..., 0], z], axis=-1),
+        ],
+        axis=-2,
+    )
+
+
+def build_problem(
+    points: np.ndarray,
+    normals: np.ndarray,
+    mu: np.ndarray,
+    force: np.ndarray,
+    moment: np.ndarray,
+    reference: np.ndarray | None = None,
+    critical_force: np.ndarray | None = None,
+    min_normal_force: float = 0.0,
+    cone: str = "exact",
+    facets: int = 8,
+) -> ForceProblem:
+    """Build the allocation problem for N samples of l contacts in d = 2 or 3 dimensions.
+
+    Parameters
+    ----------
+    points, normals: (N, l, d) contact points [m] and inward normals (normalised here).
+    mu: (l,) or (N, l) friction coefficients [-].
+    force: (N, d) resultant f_r [N]; moment: (N, 1) in 2D or (N, 3) in 3D, m_r [N m].
+    reference: (N, d) point the moment is taken about [m] (default origin).
+    critical_force: (N,) f_cc^d [N] (two contacts only) or None.
+    min_normal_force: lower bound on each f_k . n_k [N].
+    cone: "exact" (2D edges / 3D SOC) or "pyramid" (3D inscribed pyramid, ``facets`` facets).
+    """
+    points = np.asarray(points, dtype=float)
+    N, l, d = points.shape
+    nrm = np.asarray(normals, dtype=float)
+    nrm = nrm / np.linalg.norm(nrm, axis=-1, keepdims=True)
+    mu = np.broadcast_to(np.asarray(mu, dtype=float), (N, l))
+    ref = np.zeros((N, d)) if reference is None else np.asarray(reference, dtype=float)
+    n_var = l * d
+    # Equalities, Eqs. (29)-(30).
+    eye = np.broadcast_to(np.eye(d), (N, l, d, d))
+    moment_rows = cross_matrix(points - ref[:, None, :])  # (N, l, 1|3, d)
+    A = np.concatenate(
+        [eye.transpose(0, 2, 1, 3).reshape(N, d, n_var),
+         moment_rows.transpose(0, 2, 1, 3).reshape(N, moment_rows.shape[2], n_var)],
+        axis=1,
+    )
+    b = np.concatenate([np.asarray(force, float), np.asarray(moment, float).reshape(N, -1)], axis=1)
+    A, b, bad = _reduce_equalities(A, b)
+
+    rows, labels = [], []
+    rhs = []
+    use_soc = d == 3 and cone == "exact"
+    if not use_soc:
+        cone_rows, names = linear_cone_rows(nrm, mu, facets)  # (N, l, r, d)
+        for k in range(l):
+            for j, name in enumerate(names):
+                row = np.zeros((N, n_var))
+                row[:, k * d:(k + 1) * d] = cone_rows[:, k, j]
+                rows.append(row)
+                rhs.append(np.zeros(N))
+                labels.append((k, name))
+    if min_normal_force > 0 or use_soc or d == 3:
+        for k in range(l):
+            row = np.zeros((N, n_var))
+            row[:, k * d:(k + 1) * d] = -nrm[:, k]
+            rows.append(row)
+            rhs.append(np.full(N, -float(min_normal_force)))
+            labels.append((k, "unilateral (15)"))
+    if critical_force is not None:
+        if l != 2:
+            raise ValueError("critical_force needs exactly two contacts")
+        e12 = points[:, 1] - points[:, 0]
+        e12 = e12 / np.linalg.norm(e12, axis=1, keepdims=True)
+        fcc = np.broadcast_to(np.asarray(critical_force, dtype=float), (N,))
+        r1 = np.zeros((N, n_var))
+        r1[:, :d] = -e12  # f_1 . e12 >= f_cc^d, Eq. (33)
+        r2 = np.zeros((N, n_var))
+        r2[:, d:] = e12  # -f_2 . e12 >= f_cc^d, Eq. (34) with the sign of Eq. (19)
+        rows += [r1, r2]
+        rhs += [-fcc, -fcc]
+        labels += [(0, "critical force f1.e12 >= f_cc (33)"), (1, "critical force -f2.e12 >= f_cc (34)")]
+    G = np.stack(rows, axis=1) if rows else np.zeros((N, 0, n_var))
+    h = np.stack(rhs, axis=1) if rhs else np.zeros((N, 0))
+    if use_soc:
+        T = tangent_basis(nrm)  # (N, l, 2, 3)
+        C = np.zeros((N, l, 2, n_var))
+        c = np.zeros((N, l, n_var))
+        for k in range(l):
+            C[:, k, :, k * d:(k + 1) * d] = T[:, k]
+            c[:, k, k * d:(k + 1) * d] = mu[:, k, None] * nrm[:, k]
+        soc_labels = [(k, "friction cone (16)") for k in range(l)]
+        kind = "soc"
+    else:
+        C = np.zeros((N, 0, 2, n_var))
+        c = np.zeros((N, 0, n_var))
+        soc_labels = []
+        kind = "linear-exact" if d == 2 else "pyramid"
+    return ForceProblem(A, b, G, h, C, c, labels, soc_labels, d, l, kind,
+                        facets if kind == "pyramid" else None, bad)
+
+
+def _reduce_equalities(A, b, tol=1e-10):
+    """Drop dependent balance rows (two contacts in 3D cannot make a moment about e12).
+
+    Returns the reduced A, b (same rank r for the batch) and, where A x = b is
+    inconsistent, the residual of the best least-squares fit (else None).
+    """
+    gram = A @ A.transpose(0, 2, 1)
+    # Cheap screen: a well-conditioned Gram matrix means full row rank (the usual case).
+    scale = np.einsum("nii->n", gram) / A.shape[1]
+    g = gram / scale[:, None, None]
+    det = det3(g) if g.shape[1] == 3 else np.linalg.det(g)
+    if np.all(det > 1e-12):
+        return A, b, None
+    U, S, Vt = np.linalg.svd(A, full_matrices=False)
+    rank = (S > tol * S[:, :1]).sum(axis=1)
+    r = int(rank.min())
+    if r == A.shape[1]:
+        return A, b, None
+    Ur = U[:, :, :r]
+    proj = np.einsum("nmr,nm->nr", Ur, b)
+    resid = np.linalg.norm(b - np.einsum("nmr,nr->nm", Ur, proj), axis=1)
+    A_red = np.einsum("nmr,nmk->nrk", Ur, A)
+    return A_red, proj, np.where(resid > 1e-9 * (1 + np.linalg.norm(b, axis=1)), resid, 0.0)
+
+
+# ----------------------------------------------------------------------------- checks
+
+
+def residuals(problem: ForceProblem, x: np.ndarray):
+    """Balance residual |A x - b| and the largest violation of the cone and bound rows."""
+    bal = np.linalg.norm(np.einsum("nmk,nk->nm", problem.A, x) - problem.b, axis=1)
+    viol = np.zeros(len(x))
+    if problem.G.shape[1]:
+        viol = np.maximum(viol, (np.einsum("npk,nk->np", problem.G, x) - problem.h).max(axis=1))
+    if problem.has_soc:
+        lhs = np.linalg.norm(np.einsum("nqik,nk->nqi", problem.C, x), axis=2)
+        rhs = np.einsum("nqk,nk->nq", problem.c, x)
+        viol = np.maximum(viol, (lhs - rhs).max(axis=1))
+    if problem.infeasible_equalities is not None:
+        bal = bal + problem.infeasible_equalities
+    return bal, np.maximum(viol, 0.0)
+
+
+def diagnose(problem: ForceProblem, i: int = 0):
+    """Which contact and constraint bind, and by how much, for an infeasible sample.
+
+    Solves the elastic problem: minimise the total slack s >= 0 added to every
+    bound row and cone, subject to exact balance (an L1 phase-one problem, on
+    Clarabel through cvxpy). The row with the largest slack is the binding one.
+    Returns (contact, constraint, violation) or None if the sample is feasible.
+    """
+    import cvxpy as cp
+
+    from planner.models import Diagnosis
+
+    if problem.infeasible_equalities is not None and problem.infeasible_equalities[i] > 0:
+        v = float(problem.infeasible_equalities[i])
+        return Diagnosis(
+            contact=None, constraint="wrench balance (29)-(30)", violation=v,
+            message=(
+                "point contacts cannot balance this wrench: its moment about the line "
+                f"through the contacts is off by {v:.3g} (N, N m)"
+            ),
+        )
+    x = cp.Variable(problem.n)
+    cons = [problem.A[i] @ x == problem.b[i]]
+    slack_rows = cp.Variable(problem.G.shape[1], nonneg=True) if problem.G.shape[1] else None
+    slack_soc = cp.Variable(problem.C.shape[1], nonneg=True) if problem.has_soc else None
+    objective = 0
+    if slack_rows is not None:
+        cons.append(problem.G[i] @ x <= problem.h[i] + slack_rows)
+        objective = objective + cp.sum(slack_rows)
+    if slack_soc is not None:
+        for q in range(problem.C.shape[1]):
+            cons.append(cp.norm(problem.C[i, q] @ x) <= problem.c[i, q] @ x + slack_soc[q])
+        objective = objective + cp.sum(slack_soc)
+    prob = cp.Problem(cp.Minimize(objective + 1e-9 * cp.sum_squares(x)), cons)
+    try:
+        prob.solve(solver=cp.CLARABEL)
+    except cp.SolverError:
+        return None
+    if x.value is None:
+        return None
+    worst, label, amount = None, None, 0.0
+    if slack_rows is not None and slack_rows.value.size:
+        j = int(np.argmax(slack_rows.value))
+        worst, label, amount = j, problem.row_labels[j], float(slack_rows.value[j])
+    if slack_soc is not None:
+        q = int(np.argmax(slack_soc.value))
+        if slack_soc.value[q] > amount:
+            label, amount = problem.soc_labels[q], float(slack_soc.value[q])
+    if amount <= 1e-7 or label is None:
+        return None
+    contact, name = label
+    return Diagnosis(
+        contact=contact, constraint=name, violation=amount,
+        message=(
+            f"infeasible: at contact {contact} the constraint '{name}' cannot be met; "
+            f"the least total violation leaves it short by {amount:.4g} N"
+        ),
+    )
+
+
+# ----------------------------------------------------------------------------- single instant
+
+
+def allocate(request, *, backend: str | None = None):
+    """Allocate contact forces at one instant (POST /v1/allocations)."""
+    from planner.backends import get_backend
+    from planner.models import AllocationRequest, AllocationResult, SolverInfo, as_request
+
+    req = as_request(AllocationRequest, request)
+    name = backend or req.backend
+    be = get_backend(name)
+    problem = problem_from_request(req, be)
+    sol = be.solve(problem, req.backend_options)
+    return allocation_result(req, problem, sol, name)
+
+
+def problem_from_request(req, be) -> ForceProblem:
+    pts = np.asarray([c.point for c in req.contacts], dtype=float)[None]
+    nrm = np.asarray([c.normal for c in req.contacts], dtype=float)[None]
+    mu = np.asarray([c.friction_coefficient for c in req.contacts], dtype=float)
+    d = pts.shape[2]
+    moment = np.atleast_1d(np.asarray(req.moment, dtype=float))[None]
+    ref = None if req.reference_point is None else np.asarray(req.reference_point, float)[None]
+    fcc = None if req.critical_force is None else np.array([req.critical_force])
+    cone = "exact" if (d == 2 or be.capabilities.socp) else "pyramid"
+    return build_problem(pts, nrm, mu, np.asarray(req.force, float)[None], moment, ref, fcc,
+                         req.min_normal_force, cone, req.backend_options.cone_facets)
+
+
+def allocation_result(req, problem: ForceProblem, sol: ForceSolution, name: str):
+    from planner.models import AllocationResult, SolverInfo
+
+    d, l = problem.dim, problem.contacts
+    status = Status(sol.status[0])
+    x = sol.x[0]
+    found = np.all(np.isfinite(x))
+    forces = x.reshape(l, d) if found else np.zeros((l, d))
+    nrm = np.asarray([c.normal for c in req.contacts], dtype=float)
+    nrm = nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
+    fn = np.einsum("kd,kd->k", forces, nrm)
+    ft = np.linalg.norm(forces - fn[:, None] * nrm, axis=1)
+    angles = np.arctan2(ft, fn)
+    bal, viol = residuals(problem, forces.reshape(1, -1)) if found else (np.zeros(1), np.zeros(1))
+    fcc = internal = None
+    if l == 2 and found:
+        pts = np.asarray([c.point for c in req.contacts], dtype=float)
+        e12 = (pts[1] - pts[0]) / np.linalg.norm(pts[1] - pts[0])
+        a1, a2 = forces[0] @ e12, -forces[1] @ e12
+        fcc = float(min(a1, a2))  # Eq. (19)
+        internal = float((forces[0] - forces[1]) @ e12)  # Eq. (18)
+    diagnosis = None
+    if not found or status.is_infeasible:
+        diagnosis = diagnose(problem, 0)
+    info = SolverInfo(
+        backend=name, solver=sol.solver, solver_version=sol.solver_version,
+        build_time_s=sol.build_time_s, solve_time_s=sol.solve_time_s,
+        iterations=int(np.sum(sol.iterations)), max_balance_residual=float(bal.max()),
+        max_cone_violation=float(viol.max()), statuses={status.value: 1},
+    )
+    return AllocationResult(
+        status=status, forces=forces.tolist(), normal_forces=fn.tolist(),
+        friction_angles=angles.tolist(), critical_force=fcc, internal_force=internal,
+        balance_residual=float(bal[0]), cone_violation=float(viol[0]), diagnosis=diagnosis,
+        solver=info,
+    )

@@ -1,0 +1,88 @@
+"""What every force-allocation backend provides."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.allocation import ForceProblem, ForceSolution
+from planner.models import BackendOptions, Status
+
+DEFAULT_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Capabilities:
+    qp: bool = True  # quadratic objective, linear cones
+    socp: bool = False  # exact second-order cones (3D friction)
+    batched: bool = False  # all samples in one problem
+    warm_start: bool = False
+
+
+class Backend:
+    """A solver family's adapter: maps ForceProblem -> ForceSolution and native statuses.
+
+    Subclasses set ``name``, ``solver``, ``capabilities`` and implement
+    :meth:`_solve`. Native exceptions never leave :meth:`solve`.
+    """
+
+    name: str = ""
+    solver: str = ""
+    capabilities: Capabilities = Capabilities()
+
+    def version(self) -> str:
+        return "unknown"
+
+    def solve(self, problem: ForceProblem, options: BackendOptions | None = None) -> ForceSolution:
+        from planner.errors import PlannerError, ProblemError, SolverError
+
+        options = options or BackendOptions()
+        if problem.has_soc and not self.capabilities.socp:
+            raise ProblemError(
+                "backend", f"{self.name} cannot solve second-order cones; build with cone='pyramid'"
+            )
+        for name in ("A", "b", "G", "h", "C", "c"):
+            if not np.all(np.isfinite(getattr(problem, name))):
+                raise ProblemError(name, "problem data must be finite")
+        try:
+            return self._solve(problem, options)
+        except PlannerError:
+            raise
+        except Exception as exc:  # native solver errors never leak
+            raise SolverError(f"{self.name} failed: {exc}") from exc
+
+    def _solve(self, problem: ForceProblem, options: BackendOptions) -> ForceSolution:
+        raise NotImplementedError
+
+    @staticmethod
+    def tol(options: BackendOptions) -> float:
+        return options.tolerance or DEFAULT_TOL
+
+
+def accuracy_status(problem: ForceProblem, x: np.ndarray, tol: float) -> np.ndarray:
+    """Optimal if the returned x meets balance and cones to a tolerance scaled by the load.
+
+    Used by backends whose native status says only "found": an answer that
+    misses the constraints by more than 1e3 tol (relative to the load) is
+    reported inaccurate, never optimal.
+    """
+    from planner.allocation import residuals
+
+    bal, viol = residuals(problem, np.nan_to_num(x))
+    scale = 1.0 + np.abs(problem.b).max(axis=1) + np.abs(problem.h).max(axis=1, initial=0.0)
+    ok = np.all(np.isfinite(x), axis=1) & (bal <= 1e3 * tol * scale) & (viol <= 1e3 * tol * scale)
+    return np.where(ok, Status.optimal.value, Status.inaccurate.value).astype(object)
+
+
+class Timer:
+    def __init__(self):
+        self.total = 0.0
+
+    def __enter__(self):
+        self._t = time.perf_counter()
+        return self
+
+    def __exit__(self, *exc):
+        self.total += time.perf_counter() - self._t

@@ -1,0 +1,169 @@
+"""``batched:osqp`` and ``batched:clarabel``: all samples as one sparse block problem.
+
+The N per-sample problems share no variables, so the stacked problem is block
+diagonal. It is assembled with vectorised index arithmetic (row = i m + r,
+column = i n + c for block i), never a Python loop over samples. A block that
+is infeasible makes the whole stack infeasible; the stack is then bisected
+until the infeasible samples are isolated, so the cost is O(k log N) extra
+solves for k infeasible samples.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from planner.allocation import ForceProblem, ForceSolution
+from planner.backends.base import Backend, Capabilities, accuracy_status
+from planner.models import BackendOptions, Status
+
+
+def block_diag(M: np.ndarray) -> sp.csc_matrix:
+    """Block-diagonal sparse matrix of the stack M (N, r, c)."""
+    N, r, c = M.shape
+    rows = (np.arange(N)[:, None, None] * r + np.arange(r)[None, :, None]) + np.zeros((1, 1, c), int)
+    cols = (np.arange(N)[:, None, None] * c + np.arange(c)[None, None, :]) + np.zeros((1, r, 1), int)
+    nz = M != 0
+    return sp.csc_matrix((M[nz], (rows[nz], cols[nz])), shape=(N * r, N * c))
+
+
+class _Batched(Backend):
+    def _solve_stack(self, problem: ForceProblem, options: BackendOptions):
+        raise NotImplementedError
+
+    def _solve(self, problem: ForceProblem, options: BackendOptions) -> ForceSolution:
+        N, n = problem.size, problem.n
+        out = np.full((N, n), np.nan)
+        status: list[Status | None] = [None] * N
+        iters = np.zeros(N, dtype=int)
+        times = {"build": 0.0, "solve": 0.0}
+
+        def run(idx: np.ndarray):
+            sub = problem.subset(idx)
+            x, st, it, tb, ts = self._solve_stack(sub, options)
+            times["build"] += tb
+            times["solve"] += ts
+            iters[idx] += it
+            if st.is_infeasible and len(idx) > 1:
+                half = len(idx) // 2
+                run(idx[:half])
+                run(idx[half:])
+                return
+            if x is not None and st in (Status.optimal, Status.inaccurate):
+                out[idx] = x.reshape(len(idx), n)
+                acc = accuracy_status(sub, out[idx], self.tol(options))
+                for j, k in enumerate(idx):
+                    status[k] = Status(acc[j]) if st is Status.optimal else Status.inaccurate
+            else:
+                for k in idx:
+                    status[k] = st
+
+        run(np.arange(N))
+        return ForceSolution(out, status, iters, times["build"], times["solve"], self.solver,
+                             self.version())
+
+
+class BatchedOSQP(_Batched):
+    name = "batched:osqp"
+    solver = "osqp"
+    capabilities = Capabilities(qp=True, socp=False, batched=True, warm_start=False)
+
+    def version(self) -> str:
+        import osqp
+
+        return f"osqp {osqp.__version__}"
+
+    def _solve_stack(self, problem: ForceProblem, options: BackendOptions):
+        import osqp
+
+        t0 = time.perf_counter()
+        N, n = problem.size, problem.n
+        P = sp.identity(N * n, format="csc")
+        M = sp.vstack([block_diag(problem.A), block_diag(problem.G)], format="csc")
+        lo = np.r_[problem.b.ravel(), np.full(problem.G.shape[1] * N, -np.inf)]
+        hi = np.r_[problem.b.ravel(), problem.h.ravel()]
+        tol = self.tol(options)
+        solver = osqp.OSQP()
+        settings = dict(verbose=False, eps_abs=tol, eps_rel=tol, polish=True,
+                        max_iter=options.max_iterations or 200000)
+        if options.time_limit_s:
+            settings["time_limit"] = options.time_limit_s
+        solver.setup(P, np.zeros(N * n), M, lo, hi, **settings)
+        t1 = time.perf_counter()
+        res = solver.solve()
+        t2 = time.perf_counter()
+        word = str(res.info.status).lower()
+        if word == "solved":
+            st = Status.optimal
+        elif "inaccurate" in word and "infeasible" in word:
+            st = Status.infeasible_inaccurate
+        elif "infeasible" in word and "dual" not in word:
+            st = Status.infeasible
+        elif "inaccurate" in word:
+            st = Status.inaccurate
+        elif "maximum iterations" in word:
+            st = Status.max_iterations
+        elif "time" in word:
+            st = Status.time_limit
+        else:
+            st = Status.failed
+        x = None if res.x is None or not np.all(np.isfinite(res.x)) else np.asarray(res.x)
+        return x, st, int(res.info.iter), t1 - t0, t2 - t1
+
+
+class BatchedClarabel(_Batched):
+    name = "batched:clarabel"
+    solver = "clarabel"
+    capabilities = Capabilities(qp=True, socp=True, batched=True, warm_start=False)
+
+    def version(self) -> str:
+        import clarabel
+
+        return f"clarabel {clarabel.__version__}"
+
+    def _solve_stack(self, problem: ForceProblem, options: BackendOptions):
+        import clarabel
+
+        t0 = time.perf_counter()
+        N, n = problem.size, problem.n
+        m, p, Q = problem.A.shape[1], problem.G.shape[1], problem.C.shape[1]
+        P = sp.identity(N * n, format="csc")
+        blocks = [block_diag(problem.A), block_diag(problem.G)]
+        rhs = [problem.b.ravel(), problem.h.ravel()]
+        cones = [clarabel.ZeroConeT(N * m)]
+        if p:
+            cones.append(clarabel.NonnegativeConeT(N * p))
+        if Q:
+            # s = (c.x, C x) in the second-order cone: rows -[c; C], right-hand side 0.
+            S = -np.concatenate([problem.c[:, :, None, :], problem.C], axis=2)  # (N, Q, 3, n)
+            blocks.append(block_diag(S.reshape(N, Q * 3, n)))
+            rhs.append(np.zeros(N * Q * 3))
+            cones += [clarabel.SecondOrderConeT(3)] * (N * Q)
+        A = sp.vstack(blocks, format="csc")
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        tol = self.tol(options)
+        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = tol
+        settings.max_iter = options.max_iterations or 200
+        if options.time_limit_s:
+            settings.time_limit = options.time_limit_s
+        solver = clarabel.DefaultSolver(P, np.zeros(N * n), A, np.concatenate(rhs), cones, settings)
+        t1 = time.perf_counter()
+        sol = solver.solve()
+        t2 = time.perf_counter()
+        S = clarabel.SolverStatus
+        table = {
+            S.Solved: Status.optimal,
+            S.AlmostSolved: Status.inaccurate,
+            S.PrimalInfeasible: Status.infeasible,
+            S.AlmostPrimalInfeasible: Status.infeasible_inaccurate,
+            S.MaxIterations: Status.max_iterations,
+            S.MaxTime: Status.time_limit,
+            S.NumericalError: Status.numerical_error,
+            S.InsufficientProgress: Status.numerical_error,
+        }
+        st = table.get(sol.status, Status.failed)
+        x = np.asarray(sol.x) if st in (Status.optimal, Status.inaccurate) else None
+        return x, st, int(sol.iterations), t1 - t0, t2 - t1

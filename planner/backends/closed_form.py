@@ -1,0 +1,73 @@
+"""``closed-form``: the analytic solution for problems with a one-dimensional null space.
+
+Planar two-contact allocation (Section 3.1): the balance equations A f = w
+(Eqs. (29)-(30)) have rank 3 in 4 unknowns, and their null space is the squeeze
+N = (e12, -e12) / sqrt(2) of Eq. (18). Every balanced force is
+f = f_m + lambda N with f_m = A^+ w the minimum-norm manipulation forces, and
+|f|^2 = |f_m|^2 + lambda^2, so the QP reduces to: minimise |lambda| over the
+interval that the linear cone and critical-force rows (G f <= h) leave:
+
+    (G N) lambda <= h - G f_m      ->      lambda* = clip(0, lo, hi).
+
+With f_cc^d active this is Eq. (37): f_1.e12 = f_cc^d + |c| + c with
+c = f_m1.e12. The whole trajectory is one vectorised numpy pass; lo > hi is
+infeasible.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.allocation import ForceProblem, ForceSolution, det3
+from planner.backends.base import Backend, Capabilities, Timer
+from planner.errors import ProblemError
+from planner.models import Status
+
+
+class ClosedForm(Backend):
+    name = "closed-form"
+    solver = "numpy"
+    capabilities = Capabilities(qp=True, socp=False, batched=True, warm_start=False)
+
+    def version(self) -> str:
+        return f"numpy {np.__version__}"
+
+    def _solve(self, problem: ForceProblem, options) -> ForceSolution:
+        with Timer() as t_build:
+            m, n = problem.A.shape[1:]
+            if n - m != 1:
+                raise ProblemError(
+                    "contacts",
+                    "closed-form solves problems with a one-dimensional null space "
+                    f"(planar two-contact allocation); this one has {n - m}",
+                )
+        with Timer() as t_solve:
+            A = problem.A
+            # Null vector by cofactors: N_j = (-1)^j det(A without column j).
+            det = det3 if m == 3 else np.linalg.det
+            null = np.stack([(-1) ** j * det(np.delete(A, j, axis=2)) for j in range(n)], axis=1)
+            null /= np.linalg.norm(null, axis=1, keepdims=True)
+            # Minimum-norm particular solution f_m = A^T (A A^T)^-1 b.
+            gram = A @ A.transpose(0, 2, 1)
+            f_m = (A.transpose(0, 2, 1) @ np.linalg.solve(gram, problem.b[..., None]))[..., 0]
+            a = np.einsum("npk,nk->np", problem.G, null)
+            c = problem.h - np.einsum("npk,nk->np", problem.G, f_m)
+            eps = 1e-14
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = c / a
+            lo = np.where(a < -eps, ratio, -np.inf).max(axis=1, initial=-np.inf)
+            hi = np.where(a > eps, ratio, np.inf).min(axis=1, initial=np.inf)
+            flat_bad = np.any((np.abs(a) <= eps) & (c < -1e-9), axis=1)
+            feasible = (lo <= hi + 1e-12) & ~flat_bad
+            lam = np.clip(0.0, lo, hi)
+            x = f_m + lam[:, None] * null
+            x[~feasible] = np.nan
+            if problem.infeasible_equalities is not None:
+                bad = problem.infeasible_equalities > 0
+                x[bad] = np.nan
+                feasible &= ~bad
+        status = np.where(feasible, Status.optimal.value, Status.infeasible.value)
+        return ForceSolution(
+            x, status, np.zeros(problem.size, dtype=int), t_build.total, t_solve.total,
+            self.solver, self.version(), {"lambda_interval": (lo, hi)},
+        )

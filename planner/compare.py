@@ -1,0 +1,108 @@
+"""Compare force-allocation backends on one plan or allocation request.
+
+The contact planning (steps 1-3 of :mod:`planner.planning`) is done once; each
+backend then solves the same :class:`~planner.allocation.ForceProblem`, and
+its forces are measured against the reference backend's. Backends that only
+take linear cones get the inscribed pyramid in 3D (the reference, if conic,
+keeps the exact cone), so their deviation there includes the pyramid's
+conservatism.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.allocation import ForceProblem, problem_from_request, residuals
+from planner.backends import available_backends, get_backend
+from planner.errors import PlannerError
+from planner.models import (
+    AllocationRequest,
+    BackendComparison,
+    ComparisonReport,
+    ComparisonRequest,
+    PlanRequest,
+    Status,
+    as_request,
+)
+
+
+def _worst(status: np.ndarray) -> Status:
+    from planner.planning import _worst as worst
+
+    return worst([Status(s) for s in set(status.tolist())])
+
+
+def compare(request, *, backends: list[str] | None = None, reference: str | None = None
+            ) -> ComparisonReport:
+    """Run a plan or allocation request on several backends.
+
+    Parameters
+    ----------
+    request: a :class:`ComparisonRequest`, or a plan or allocation request (dict or model).
+    backends: names to run (default: the request's list, else every installed backend).
+        Unknown names raise :class:`~planner.errors.SolverNotFound`.
+    reference: backend the others are measured against (default ``closed-form`` for planar
+        two-contact problems, ``cvxpy:CLARABEL`` otherwise).
+    """
+    if isinstance(request, dict) and ("plan" in request or "allocation" in request):
+        request = as_request(ComparisonRequest, request)
+    if isinstance(request, ComparisonRequest):
+        backends = backends or request.backends
+        reference = reference or request.reference
+        inner = request.plan if request.plan is not None else request.allocation
+    elif isinstance(request, dict):
+        inner = as_request(AllocationRequest if "contacts" in request else PlanRequest, request)
+    else:
+        inner = request
+    names = list(backends) if backends else available_backends()
+    for name in names:
+        get_backend(name)  # raises SolverNotFound naming the installed ones
+
+    if isinstance(inner, PlanRequest):
+        from planner.planning import prepare
+
+        options = inner.backend_options
+        ctx = prepare(inner)
+        problems = {"exact": ctx.problem}
+        planar = True
+    else:
+        options = inner.backend_options
+        planar = len(inner.force) == 2 and len(inner.contacts) == 2
+        problems = {}
+    if reference is None:
+        reference = "closed-form" if planar else "cvxpy:CLARABEL"
+    ref_backend = get_backend(reference)
+
+    def problem_for(backend) -> ForceProblem:
+        if isinstance(inner, PlanRequest):
+            return problems["exact"]
+        key = "exact" if (len(inner.force) == 2 or backend.capabilities.socp) else "pyramid"
+        if key not in problems:
+            problems[key] = problem_from_request(inner, backend)
+        return problems[key]
+
+    ref_sol = ref_backend.solve(problem_for(ref_backend), options)
+    rows = []
+    for name in [reference] + [n for n in names if n != reference]:
+        be = get_backend(name)
+        try:
+            prob = problem_for(be)
+            sol = ref_sol if name == reference else be.solve(prob, options)
+        except PlannerError as exc:
+            rows.append(BackendComparison(
+                name=name, status=Status.failed, build_time_s=0.0, solve_time_s=0.0,
+                iterations=0, max_balance_residual=0.0, max_cone_violation=0.0, error=str(exc),
+            ))
+            continue
+        found = np.all(np.isfinite(sol.x), axis=1)
+        both = found & np.all(np.isfinite(ref_sol.x), axis=1)
+        bal, viol = residuals(prob, np.where(found[:, None], sol.x, 0.0))
+        dev = float(np.abs(sol.x[both] - ref_sol.x[both]).max()) if both.any() else None
+        rows.append(BackendComparison(
+            name=name, status=_worst(sol.status), build_time_s=sol.build_time_s,
+            solve_time_s=sol.solve_time_s, iterations=int(np.sum(sol.iterations)),
+            max_force_deviation_n=dev,
+            max_balance_residual=float(bal[found].max()) if found.any() else 0.0,
+            max_cone_violation=float(viol[found].max()) if found.any() else 0.0,
+        ))
+    return ComparisonReport(reference=reference, backends=rows)

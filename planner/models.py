@@ -1,0 +1,535 @@
+"""Request and response models shared by the Python API, the CLI and the HTTP service.
+
+One schema for all three entry points, so they cannot drift. Every number is
+SI: metres [m], kilograms [kg], seconds [s], newtons [N], radians [rad].
+
+Conventions (Paljug, Yun, Kumar 1992, Section 2.3 and Figure 2): world frame x
+right, y up, gravity (0, -9.81) m/s^2. Robot 1's base at (0, 0), robot 2's at
+(0.4, 0). Palm i is flat, at the distal end of link 3 and perpendicular to it,
+so its orientation phi_i is also the direction of its outward normal; while
+contact holds, the object's inward normal at contact i is
+n_i = (cos phi_i, sin phi_i).
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+from typing import Annotated, Any, Literal, Union
+
+import numpy as np
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    PlainSerializer,
+    WithJsonSchema,
+    model_validator,
+)
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+Vec2 = Annotated[list[Finite], Field(min_length=2, max_length=2)]
+Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
+
+
+
+def _column(width: int | None, dtype=float):
+    """A per-sample column held as a numpy array, validated from and serialised to JSON lists."""
+
+    def validate(value):
+        arr = np.asarray(value, dtype=dtype)
+        if width is None and arr.ndim != 1:
+            raise ValueError("must be a list of numbers")
+        if width is not None and (arr.ndim != 2 or arr.shape[1] != width):
+            raise ValueError(f"must be a list of [{', '.join(['x'] * width)}] rows")
+        if dtype is float and not np.all(np.isfinite(arr)):
+            raise ValueError("must be finite")
+        return arr
+
+    item = {"type": "boolean"} if dtype is bool else {"type": "number"}
+    if width is not None:
+        item = {"type": "array", "items": item, "minItems": width, "maxItems": width}
+    return Annotated[
+        np.ndarray,
+        BeforeValidator(validate),
+        PlainSerializer(lambda a: a.tolist(), return_type=list),
+        WithJsonSchema({"type": "array", "items": item}),
+    ]
+
+
+Column = _column(None)
+Column2 = _column(2)
+Column3 = _column(3)
+BoolColumn = _column(None, bool)
+
+DEFAULT_RADIUS = 0.11
+DEFAULT_MASS = 0.43
+DEFAULT_FRICTION = 0.5
+MIN_SAMPLES = 6  # a quintic interpolant needs six points
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, arbitrary_types_allowed=True)
+
+
+# --------------------------------------------------------------------------- object
+
+
+class CircleShape(_Model):
+    """A disc (the planar section of the paper's ball)."""
+
+    kind: Literal["circle"] = "circle"
+    radius: Positive = Field(DEFAULT_RADIUS, description="Radius R [m].")
+
+
+class EllipseShape(_Model):
+    """An ellipse with semi-axes along the object's body x and y axes."""
+
+    kind: Literal["ellipse"] = "ellipse"
+    semi_axes: tuple[Positive, Positive] = Field(
+        ..., description="Semi-axes (a, b) along the body x and y axes [m]."
+    )
+
+
+Shape = Annotated[Union[CircleShape, EllipseShape], Field(discriminator="kind")]
+
+
+class ObjectModel(_Model):
+    """The manipulated object: shape, mass and inertia."""
+
+    shape: Shape = Field(default_factory=CircleShape, description="Boundary of the object.")
+    mass: Positive = Field(DEFAULT_MASS, description="Mass m_O [kg].")
+    inertia: Positive | None = Field(
+        None,
+        description=(
+            "Moment of inertia about the centre of mass, normal to the plane [kg m^2]. "
+            "Default: thin spherical shell (2/3) m R^2 for a circle (a soccer ball), "
+            "uniform elliptical lamina m (a^2 + b^2) / 4 for an ellipse."
+        ),
+    )
+
+    def inertia_value(self) -> float:
+        """Inertia [kg m^2], with the documented default when none was given."""
+        if self.inertia is not None:
+            return float(self.inertia)
+        if isinstance(self.shape, CircleShape):
+            return 2.0 / 3.0 * self.mass * self.shape.radius**2
+        a, b = self.shape.semi_axes
+        return self.mass * (a * a + b * b) / 4.0
+
+
+# --------------------------------------------------------------------------- trajectory
+
+
+class SinusoidTrajectory(_Model):
+    """Eq. (35): x_O(t) = x_init + A [sin(2 pi t / T_m - pi / 2) + 1], y_O and phi_O constant."""
+
+    kind: Literal["sinusoid"] = "sinusoid"
+    x_init: Finite = Field(0.0, description="x_O,init, start of the oscillation [m].")
+    y: Finite = Field(0.3, description="Constant y_O [m].")
+    phi: Finite = Field(0.0, description="Constant object orientation phi_O [rad].")
+    amplitude: Finite = Field(0.2, description="Amplitude A of Eq. (35) [m]; the travel is 2A.")
+    period: Positive = Field(4.0, description="Period T_m [s].")
+    duration: Positive = Field(8.0, description="Duration of the plan [s].")
+    rate: Positive = Field(1000.0, description="Sample rate [Hz].")
+
+    def sample_count(self) -> int:
+        return int(round(self.duration * self.rate)) + 1
+
+
+class SampledTrajectory(_Model):
+    """Explicit samples of the object pose.
+
+    The planner differentiates them through a quintic interpolating B-spline
+    (``scipy.interpolate.make_interp_spline``, k = 5), which passes through every
+    sample and has continuous derivatives up to the fourth, as the planner needs
+    the snap of the trajectory for phi_ddot. ``end_condition`` sets the two
+    extra conditions at each end: ``not-a-knot`` (scipy's default, imposes
+    nothing physical), ``natural`` (third and fourth derivatives zero) or
+    ``at-rest`` (velocity and acceleration zero).
+    """
+
+    kind: Literal["samples"] = "samples"
+    t: list[Finite] = Field(..., description="Sample times, strictly increasing [s].")
+    x: list[Finite] = Field(..., description="x_O at each sample [m].")
+    y: list[Finite] = Field(..., description="y_O at each sample [m].")
+    phi: list[Finite] = Field(..., description="phi_O at each sample [rad].")
+    end_condition: Literal["not-a-knot", "natural", "at-rest"] = Field(
+        "not-a-knot", description="Boundary condition of the quintic interpolant at both ends."
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> "SampledTrajectory":
+        n = len(self.t)
+        if n < MIN_SAMPLES:
+            raise ValueError(f"t: needs at least {MIN_SAMPLES} samples, got {n}")
+        for name in ("x", "y", "phi"):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"{name}: has {len(getattr(self, name))} samples, t has {n}")
+        dt = np.diff(np.asarray(self.t))
+        if np.any(dt <= 0):
+            i = int(np.argmax(dt <= 0))
+            raise ValueError(f"t: must be strictly increasing (t[{i + 1}] <= t[{i}])")
+        return self
+
+    def sample_count(self) -> int:
+        return len(self.t)
+
+
+Trajectory = Annotated[Union[SinusoidTrajectory, SampledTrajectory], Field(discriminator="kind")]
+
+
+# --------------------------------------------------------------------------- backends
+
+
+class BackendOptions(_Model):
+    """Options passed to the solver backend. Unset fields take the backend's defaults."""
+
+    tolerance: Positive | None = Field(
+        None,
+        description="Absolute and relative tolerance for iterative solvers [-]; default 1e-9.",
+    )
+    time_limit_s: Positive | None = Field(None, description="Time limit per solve [s].")
+    max_iterations: Annotated[int, Field(gt=0)] | None = Field(
+        None, description="Iteration limit per solve."
+    )
+    cone_facets: Annotated[int, Field(ge=3, le=64)] = Field(
+        8,
+        description=(
+            "Facets k of the inscribed friction pyramid used for 3D cones on QP-only "
+            "backends; it shrinks the friction coefficient by cos(pi / k) in the worst direction."
+        ),
+    )
+    warm_start: bool = Field(True, description="Warm-start each solve from the previous sample.")
+
+
+class PlanRequest(_Model):
+    """Plan contact locations and forces along an object trajectory (Section 4)."""
+
+    object: ObjectModel = Field(default_factory=ObjectModel, description="The held object.")
+    friction_coefficient: Positive = Field(
+        DEFAULT_FRICTION, description="Coulomb friction coefficient mu at both contacts [-]."
+    )
+    critical_force: Positive | list[Positive] = Field(
+        10.0,
+        description=(
+            "Desired critical contact force f_cc^d of Eq. (19) [N]: one value, or one per sample."
+        ),
+    )
+    trajectory: Trajectory = Field(
+        default_factory=SinusoidTrajectory, description="Desired object pose over time."
+    )
+    gravity: Vec2 = Field([0.0, -9.81], description="Gravitational acceleration [m/s^2].")
+    external_wrench: Vec3 | list[Vec3] = Field(
+        [0.0, 0.0, 0.0],
+        description=(
+            "External wrench W on the object (f_x [N], f_y [N], moment [N m] about its centre), "
+            "besides gravity: one value, or one per sample."
+        ),
+    )
+    backend: str = Field("closed-form", description="Force-allocation backend; see GET /v1/backends.")
+    backend_options: BackendOptions = Field(default_factory=BackendOptions)
+
+    @model_validator(mode="after")
+    def _per_sample_lengths(self) -> "PlanRequest":
+        n = self.trajectory.sample_count()
+        for name in ("critical_force", "external_wrench"):
+            value = getattr(self, name)
+            per = isinstance(value, list) and (name == "critical_force" or isinstance(value[0], list))
+            if per and len(value) != n:
+                raise ValueError(f"{name}: has {len(value)} samples, the trajectory has {n}")
+        return self
+
+
+class Contact(_Model):
+    """One point contact with Coulomb friction."""
+
+    point: list[Finite] = Field(..., description="Contact point, 2 or 3 coordinates [m].")
+    normal: list[Finite] = Field(
+        ..., description="Inward normal of the object at the contact (need not be unit) [-]."
+    )
+    friction_coefficient: Positive = Field(DEFAULT_FRICTION, description="mu at this contact [-].")
+
+
+class AllocationRequest(_Model):
+    """Allocate contact forces at one instant (Eqs. (15)-(20), Section 3.1)."""
+
+    contacts: list[Contact] = Field(..., min_length=2, description="l >= 2 contacts.")
+    force: list[Finite] = Field(
+        ..., description="Resultant force f_r the contacts must supply, Eq. (29) [N]."
+    )
+    moment: Finite | list[Finite] = Field(
+        0.0,
+        description=(
+            "Resultant moment m_r the contacts must supply about `reference_point`, Eq. (30): "
+            "a scalar in 2D, 3 components in 3D [N m]."
+        ),
+    )
+    reference_point: list[Finite] | None = Field(
+        None, description="Point the moment is taken about (default: origin) [m]."
+    )
+    critical_force: Positive | None = Field(
+        None,
+        description=(
+            "f_cc^d [N]: with two contacts, f_1.e12 >= f_cc^d and -f_2.e12 >= f_cc^d "
+            "(Eqs. (19), (33)-(34)); the minimum-norm solution meets one with equality."
+        ),
+    )
+    min_normal_force: NonNegative = Field(
+        0.0, description="Lower bound on every normal force f_k.n_k, Eq. (15) [N]."
+    )
+    backend: str = Field("closed-form", description="Force-allocation backend.")
+    backend_options: BackendOptions = Field(default_factory=BackendOptions)
+
+    @model_validator(mode="after")
+    def _dims(self) -> "AllocationRequest":
+        dim = len(self.force)
+        if dim not in (2, 3):
+            raise ValueError(f"force: needs 2 (planar) or 3 (spatial) components, got {dim}")
+        for k, c in enumerate(self.contacts):
+            for name in ("point", "normal"):
+                if len(getattr(c, name)) != dim:
+                    raise ValueError(
+                        f"contacts.{k}.{name}: has {len(getattr(c, name))} components, force has {dim}"
+                    )
+            if float(np.linalg.norm(c.normal)) < 1e-12:
+                raise ValueError(f"contacts.{k}.normal: must not be zero")
+        n_moment = 1 if dim == 2 else 3
+        m = self.moment if isinstance(self.moment, list) else [self.moment]
+        if len(m) != n_moment:
+            raise ValueError(f"moment: needs {n_moment} component(s) for a {dim}D problem")
+        if self.reference_point is not None and len(self.reference_point) != dim:
+            raise ValueError(f"reference_point: needs {dim} components")
+        if self.critical_force is not None and len(self.contacts) != 2:
+            raise ValueError("critical_force: defined for exactly two contacts (Eq. 19)")
+        return self
+
+
+# --------------------------------------------------------------------------- results
+
+
+class Status(str, Enum):
+    """One status type for every backend; inaccurate is never reported as optimal."""
+
+    optimal = "optimal"
+    inaccurate = "inaccurate"
+    infeasible = "infeasible"
+    infeasible_inaccurate = "infeasible_inaccurate"
+    max_iterations = "max_iterations"
+    time_limit = "time_limit"
+    numerical_error = "numerical_error"
+    failed = "failed"
+
+    @property
+    def is_infeasible(self) -> bool:
+        return self in (Status.infeasible, Status.infeasible_inaccurate)
+
+
+class SampleStatus(str, Enum):
+    """Per-sample outcome of a plan."""
+
+    ok = "ok"
+    no_exact_solution = "no_exact_solution"  # Eqs. (31)-(34) have no root; minimax contacts used
+    critical_force_raised = "critical_force_raised"  # the cones need f_cc > f_cc^d
+    infeasible = "infeasible"
+    solver_failed = "solver_failed"
+
+
+def _validate_statuses(value):
+    return np.asarray([SampleStatus(v).value for v in value], dtype=object)
+
+
+SampleStatusColumn = Annotated[
+    np.ndarray,
+    BeforeValidator(_validate_statuses),
+    PlainSerializer(lambda a: a.tolist(), return_type=list),
+    WithJsonSchema({"type": "array", "items": {"enum": [s.value for s in SampleStatus]}}),
+]
+
+
+class Diagnosis(_Model):
+    """Why a request cannot be met: the binding contact and constraint, and by how much."""
+
+    contact: int | None = Field(None, description="Index (0-based) of the binding contact, if any.")
+    constraint: str = Field(..., description="Name of the binding constraint, with its equation.")
+    violation: Finite = Field(..., description="By how much it is violated at best [N or N m].")
+    message: str = Field(..., description="A sentence for a person.")
+    sample: int | None = Field(None, description="Sample index (plans only).")
+    t: Finite | None = Field(None, description="Sample time (plans only) [s].")
+
+
+class SolverInfo(_Model):
+    """What the backend did."""
+
+    backend: str
+    solver: str = Field(..., description="The solver package the backend drives.")
+    solver_version: str
+    build_time_s: NonNegative = Field(..., description="Time to build the problem(s) [s].")
+    solve_time_s: NonNegative = Field(..., description="Time in the solver(s) [s].")
+    iterations: int = Field(..., description="Total solver iterations over all solves.")
+    max_balance_residual: NonNegative = Field(
+        ..., description="Largest wrench-balance residual |A f - w| [N or N m]."
+    )
+    max_cone_violation: NonNegative = Field(
+        ..., description="Largest violation of (15)-(16) and the critical-force bounds [N]."
+    )
+    statuses: dict[str, int] = Field(..., description="Count of each solver status.")
+
+
+class AllocationResult(_Model):
+    """Forces at one instant."""
+
+    status: Status
+    forces: list[list[Finite]] = Field(..., description="Force by each contact on the object [N].")
+    normal_forces: list[Finite] = Field(..., description="f_k.n_k [N].")
+    friction_angles: list[NonNegative] = Field(
+        ..., description="Angle between each force and its normal [rad]."
+    )
+    critical_force: Finite | None = Field(None, description="f_cc of Eq. (19), two contacts [N].")
+    internal_force: Finite | None = Field(
+        None, description="Interaction force f_I = (f_1 - f_2).e12 of Eq. (18) [N]."
+    )
+    balance_residual: NonNegative
+    cone_violation: NonNegative
+    diagnosis: Diagnosis | None = None
+    solver: SolverInfo
+
+
+class Plan(_Model):
+    """A contact plan: per-sample column arrays (numpy in Python, lists in JSON) plus metadata.
+
+    Arrays of vectors are lists of [x, y] rows in the world frame. Forces are
+    those of each palm on the object.
+    """
+
+    status: Status = Field(..., description="Worst solver status over the samples.")
+    t: Column = Field(..., description="Sample times [s].")
+    pose: Column3 = Field(..., description="Desired object pose (x_O [m], y_O [m], phi_O [rad]).")
+    pose_dot: Column3 = Field(..., description="Its first derivative [m/s, rad/s].")
+    pose_ddot: Column3 = Field(..., description="Its second derivative [m/s^2, rad/s^2].")
+    pose_dddot: Column3 = Field(..., description="Its third derivative [m/s^3, rad/s^3].")
+    phi1: Column = Field(..., description="Planned orientation of palm 1 [rad].")
+    phi2: Column = Field(..., description="Planned orientation of palm 2 [rad].")
+    phi1_dot: Column = Field(..., description="d phi1 / dt [rad/s].")
+    phi2_dot: Column = Field(..., description="d phi2 / dt [rad/s].")
+    phi1_ddot: Column = Field(..., description="d^2 phi1 / dt^2 [rad/s^2].")
+    phi2_ddot: Column = Field(..., description="d^2 phi2 / dt^2 [rad/s^2].")
+    contact1: Column2 = Field(..., description="Contact point P_1 in the world [m].")
+    contact2: Column2 = Field(..., description="Contact point P_2 in the world [m].")
+    e12: Column2 = Field(..., description="Unit vector from P_1 to P_2 [-].")
+    f1: Column2 = Field(..., description="Force of palm 1 on the object [N].")
+    f2: Column2 = Field(..., description="Force of palm 2 on the object [N].")
+    f_cc: Column = Field(..., description="Critical contact force of Eq. (19) [N].")
+    f_cc_desired: Column = Field(..., description="Desired f_cc^d [N].")
+    normal_force1: Column = Field(..., description="f_1.n_1 [N].")
+    normal_force2: Column = Field(..., description="f_2.n_2 [N].")
+    friction_angle1: Column = Field(
+        ..., description="Signed angle from n_1 to f_1, counter-clockwise positive [rad]."
+    )
+    friction_angle2: Column = Field(
+        ..., description="Signed angle from n_2 to f_2, counter-clockwise positive [rad]."
+    )
+    force_closure: BoolColumn = Field(..., description="Eq. (17) holds at the sample.")
+    friction_margin: Column = Field(
+        ..., description="atan(mu) minus the larger |friction angle| [rad]; negative means slip."
+    )
+    resultant_force: Column2 = Field(..., description="f_r of Eq. (29) [N].")
+    resultant_moment: Column = Field(..., description="m_r of Eq. (30) [N m].")
+    sample_status: SampleStatusColumn = Field(..., description="Outcome of each sample.")
+    diagnosis: Diagnosis | None = Field(None, description="The worst infeasible sample, if any.")
+    solver: SolverInfo
+
+    def array(self, name: str) -> np.ndarray:
+        """A column as a numpy array (N, or N x 2 / N x 3)."""
+        return np.asarray(getattr(self, name), dtype=float)
+
+
+# --------------------------------------------------------------------------- comparisons
+
+
+class ComparisonRequest(_Model):
+    """Run one plan or allocation request on a list of backends."""
+
+    plan: PlanRequest | None = None
+    allocation: AllocationRequest | None = None
+    backends: list[str] | None = Field(
+        None, description="Backends to run (default: every installed one)."
+    )
+    reference: str = Field("closed-form", description="Backend the others are measured against.")
+
+    @model_validator(mode="after")
+    def _one(self) -> "ComparisonRequest":
+        if (self.plan is None) == (self.allocation is None):
+            raise ValueError("plan: give exactly one of `plan` or `allocation`")
+        return self
+
+
+class BackendComparison(_Model):
+    name: str
+    status: Status
+    build_time_s: NonNegative
+    solve_time_s: NonNegative
+    iterations: int
+    max_force_deviation_n: NonNegative | None = Field(
+        None, description="Largest |f - f_reference| over all samples and contacts [N]."
+    )
+    max_balance_residual: NonNegative
+    max_cone_violation: NonNegative
+    error: str | None = Field(None, description="Why the backend gave no answer, if it did not.")
+
+
+class ComparisonReport(_Model):
+    reference: str
+    backends: list[BackendComparison]
+
+
+class BackendDescription(_Model):
+    name: str
+    solver: str
+    solver_version: str
+    qp: bool = Field(..., description="Solves quadratic programs with linear cones.")
+    socp: bool = Field(..., description="Solves second-order cones exactly.")
+    batched: bool = Field(..., description="Solves all samples as one problem.")
+    warm_start: bool
+
+
+def dump_plan_json(plan: Plan) -> bytes:
+    """Fast JSON encoding of a plan: orjson writes the numpy columns directly.
+
+    Equivalent to ``plan.model_dump_json()`` (a test holds them equal), about an
+    order of magnitude faster for a 1 kHz trajectory (bench/bench_service.py).
+    """
+    import orjson
+
+    doc = {}
+    for name, info in Plan.model_fields.items():
+        value = getattr(plan, name)
+        if isinstance(value, np.ndarray) and value.dtype != object:
+            doc[name] = value
+        elif isinstance(value, BaseModel):
+            doc[name] = value.model_dump(mode="json")
+        elif isinstance(value, np.ndarray) and value.dtype == object:
+            doc[name] = value.tolist()
+        elif isinstance(value, Enum):
+            doc[name] = value.value
+        else:
+            doc[name] = value
+    return orjson.dumps(doc, option=orjson.OPT_SERIALIZE_NUMPY)
+
+
+def as_request(model: type[_Model], data: Any) -> Any:
+    """Validate ``data`` (dict or model) into ``model``; errors become ProblemError."""
+    from pydantic import ValidationError
+
+    from planner.errors import ProblemError
+
+    if isinstance(data, model):
+        return data
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(p) for p in err["loc"])
+        raise ProblemError(loc, err["msg"]) from None

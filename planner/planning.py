@@ -1,0 +1,181 @@
+"""The planning pipeline: trajectory -> resultant -> contact locations -> force allocation.
+
+Per sample (Section 4 of Paljug, Yun, Kumar 1992):
+
+1. the resultant f_r, m_r the palms must supply, Eqs. (6), (29)-(30);
+2. contact locations by the rule of Eqs. (31)-(34) (:mod:`planner.contact_location`);
+3. palm orientations phi_1, phi_2 with their first and second derivatives;
+4. forces at the planned contacts by the chosen backend, Eqs. (15)-(20)
+   (:mod:`planner.allocation`), and from them f_cc (Eq. (19)), normal forces,
+   friction angles, force closure (Eq. (17)) and the friction margin.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.allocation import build_problem, diagnose, residuals
+from planner.backends import get_backend
+from planner.errors import SolverError
+from planner.contact_location import contact_geometry, friction_angles, plan_contacts
+from planner.models import (
+    Plan,
+    PlanRequest,
+    SampledTrajectory,
+    SampleStatus,
+    SolverInfo,
+    Status,
+    as_request,
+)
+from planner.resultant import resultant
+from planner.shapes import shape_from_model
+from planner.trajectory import per_sample, pose_samples
+
+FCC_TOL = 1e-6  # [N] f_cc above f_cc^d by more than this is reported as raised
+
+
+def _worst(statuses: list[Status]) -> Status:
+    order = [Status.optimal, Status.inaccurate, Status.max_iterations, Status.time_limit,
+             Status.numerical_error, Status.failed, Status.infeasible_inaccurate, Status.infeasible]
+    return max(statuses, key=order.index)
+
+
+def plan(request, *, backend: str | None = None) -> Plan:
+    """Plan palm orientations, contacts and forces for a :class:`PlanRequest`.
+
+    Parameters
+    ----------
+    request: a :class:`~planner.models.PlanRequest` or the equivalent dict (the JSON document).
+    backend: overrides ``request.backend``.
+
+    Returns
+    -------
+    :class:`~planner.models.Plan`. Infeasible samples carry zero forces, their
+    ``sample_status`` says why, and ``diagnosis`` explains the first of them.
+    """
+    req: PlanRequest = as_request(PlanRequest, request)
+    be = get_backend(backend or req.backend)
+    ctx = prepare(req)
+    sol = be.solve(ctx.problem, req.backend_options)  # Eqs. (15)-(20)
+    return assemble(ctx, sol, be.name)
+
+
+@dataclass
+class PlanContext:
+    """Everything a plan needs before force allocation: built once, solved by any backend."""
+
+    req: PlanRequest
+    t: np.ndarray
+    pose: tuple
+    f_r: tuple
+    m_r: tuple
+    f_cc: tuple
+    contacts: object  # ContactPlan
+    p1: np.ndarray
+    p2: np.ndarray
+    n1: np.ndarray
+    n2: np.ndarray
+    problem: object  # ForceProblem
+
+
+def prepare(req: PlanRequest) -> PlanContext:
+    """Steps 1-3: resultant, contact locations, and the allocation problem at the contacts."""
+    shape = shape_from_model(req.object.shape)
+    mass, inertia = req.object.mass, req.object.inertia_value()
+    mu = req.friction_coefficient
+
+    samples = pose_samples(req.trajectory)
+    t, pose = samples.t, samples.d
+    end = req.trajectory.end_condition if isinstance(req.trajectory, SampledTrajectory) else "not-a-knot"
+    wrench = per_sample(req.external_wrench, t, 3, end)
+    f_cc = per_sample(req.critical_force, t, None, end)
+    f_r, m_r = resultant(mass, inertia, req.gravity, pose, wrench)  # Eqs. (29)-(30)
+    phi_o = (pose[0][:, 2], pose[1][:, 2], pose[2][:, 2])
+    cp = plan_contacts(shape, f_r, m_r, f_cc, phi_o, t)  # Eqs. (31)-(34)
+
+    centre = pose[0][:, :2]
+    n1, rho1, *_ = contact_geometry(shape, cp.phi1, phi_o[0])
+    n2, rho2, *_ = contact_geometry(shape, cp.phi2, phi_o[0])
+    p1, p2 = centre + rho1, centre + rho2
+    problem = build_problem(
+        np.stack([p1, p2], axis=1), np.stack([n1, n2], axis=1), np.array([mu, mu]),
+        f_r[0], m_r[0][:, None], reference=centre, critical_force=f_cc[0],
+        cone="exact", facets=req.backend_options.cone_facets,
+    )
+    return PlanContext(req, t, pose, f_r, m_r, f_cc, cp, p1, p2, n1, n2, problem)
+
+
+def assemble(ctx: PlanContext, sol, name: str) -> Plan:
+    """Step 4: forces, f_cc (Eq. (19)), friction angles, force closure (Eq. (17)), statuses."""
+    t, pose, f_r, m_r, f_cc, cp = ctx.t, ctx.pose, ctx.f_r, ctx.m_r, ctx.f_cc, ctx.contacts
+    p1, p2, n1, n2, problem = ctx.p1, ctx.p2, ctx.n1, ctx.n2, ctx.problem
+    mu = ctx.req.friction_coefficient
+    x = sol.x
+    found = np.all(np.isfinite(x), axis=1)
+    xs = np.where(found[:, None], x, 0.0)
+    f1, f2 = xs[:, :2], xs[:, 2:]
+    e12 = (p2 - p1) / np.linalg.norm(p2 - p1, axis=1)[:, None]
+    a1 = np.einsum("ij,ij->i", f1, e12)
+    a2 = -np.einsum("ij,ij->i", f2, e12)
+    fcc = np.minimum(a1, a2)  # Eq. (19)
+    nf1, nf2 = np.einsum("ij,ij->i", f1, n1), np.einsum("ij,ij->i", f2, n2)
+    alpha1, alpha2 = friction_angles(f1, n1), friction_angles(f2, n2)
+    cone = np.arctan(mu)
+    closure = (np.arccos(np.clip(np.einsum("ij,ij->i", e12, n1), -1, 1)) <= cone) & (
+        np.arccos(np.clip(-np.einsum("ij,ij->i", e12, n2), -1, 1)) <= cone
+    )  # Eq. (17)
+    margin = cone - np.maximum(np.abs(alpha1), np.abs(alpha2))
+
+    infeasible = sol.infeasible()
+    solved = found & np.isin(sol.status, [Status.optimal.value, Status.inaccurate.value])
+    sample_status = np.select(
+        [infeasible, ~solved, fcc > f_cc[0] + FCC_TOL, ~cp.exact],
+        [SampleStatus.infeasible.value, SampleStatus.solver_failed.value,
+         SampleStatus.critical_force_raised.value, SampleStatus.no_exact_solution.value],
+        SampleStatus.ok.value,
+    ).astype(object)
+
+    diagnosis = None
+    bad = np.flatnonzero(infeasible)
+    if len(bad):
+        diagnosis = diagnose(problem, bad[0])
+        if diagnosis is not None:
+            diagnosis = diagnosis.model_copy(update={
+                "sample": int(bad[0]), "t": float(t[bad[0]]),
+                "message": f"{len(bad)} of {len(t)} samples infeasible, first at "
+                           f"t = {t[bad[0]]:.4g} s: {diagnosis.message}",
+            })
+    bal, viol = residuals(problem, xs)
+    ok = found
+    names, num = np.unique(sol.status.astype(str), return_counts=True)
+    counts = {str(k): int(v) for k, v in zip(names, num)}
+    info = SolverInfo(
+        backend=name, solver=sol.solver, solver_version=sol.solver_version,
+        build_time_s=sol.build_time_s, solve_time_s=sol.solve_time_s,
+        iterations=int(np.sum(sol.iterations)),
+        max_balance_residual=float(bal[ok].max()) if ok.any() else 0.0,
+        max_cone_violation=float(viol[ok].max()) if ok.any() else 0.0,
+        statuses=counts,
+    )
+
+    def rows(a):
+        a = np.ascontiguousarray(a)
+        if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
+            raise SolverError(f"{name} produced non-finite values; please report this request")
+        return a
+
+    return Plan.model_construct(
+        status=_worst([Status(k) for k in counts]),
+        t=rows(t), pose=rows(pose[0]), pose_dot=rows(pose[1]), pose_ddot=rows(pose[2]),
+        pose_dddot=rows(pose[3]),
+        phi1=rows(cp.phi1), phi2=rows(cp.phi2), phi1_dot=rows(cp.phi1_dot),
+        phi2_dot=rows(cp.phi2_dot), phi1_ddot=rows(cp.phi1_ddot), phi2_ddot=rows(cp.phi2_ddot),
+        contact1=rows(p1), contact2=rows(p2), e12=rows(e12), f1=rows(f1), f2=rows(f2),
+        f_cc=rows(fcc), f_cc_desired=rows(f_cc[0]), normal_force1=rows(nf1),
+        normal_force2=rows(nf2), friction_angle1=rows(alpha1), friction_angle2=rows(alpha2),
+        force_closure=rows(closure), friction_margin=rows(margin),
+        resultant_force=rows(f_r[0]), resultant_moment=rows(m_r[0]),
+        sample_status=rows(sample_status), diagnosis=diagnosis, solver=info,
+    )

@@ -1,0 +1,96 @@
+"""Smooth convex object boundaries, parametrised by the outward normal angle.
+
+A smooth, strictly convex planar boundary is fixed by its support function
+h(psi): the boundary point whose outward normal (in the body frame) points at
+angle psi is
+
+    b(psi) = h(psi) e(psi) + h'(psi) e_perp(psi),    e = (cos psi, sin psi),
+
+with db/dpsi = (h + h'') e_perp, so the radius of curvature is h + h'' and the
+arc length s of Section 4 satisfies ds = (h + h'') dpsi. Using psi in place of
+s makes the contact coordinate and the normal one variable. A new shape only
+needs h and its first three derivatives.
+
+The moment of a normal contact force about the centre follows at once:
+rho x n_in = h'(psi) for the inward unit normal n_in = -R(phi_O) e(psi), so in
+Eq. (32) each normal force F_i contributes F_i h'(psi_i).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.models import CircleShape, EllipseShape
+
+
+@dataclass(frozen=True)
+class SupportShape:
+    """Base class: subclasses give h(psi) and derivatives (orders 0-3) [m]."""
+
+    def h(self, psi: np.ndarray, order: int = 0) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    @property
+    def mean_radius(self) -> float:
+        psi = np.linspace(0.0, 2 * np.pi, 256, endpoint=False)
+        return float(np.mean(self.h(psi)))
+
+    def boundary(self, psi: np.ndarray) -> np.ndarray:
+        """Body-frame point with outward normal angle psi, shape (..., 2) [m]."""
+        psi = np.asarray(psi, dtype=float)
+        h, dh = self.h(psi), self.h(psi, 1)
+        c, s = np.cos(psi), np.sin(psi)
+        return np.stack([h * c - dh * s, h * s + dh * c], axis=-1)
+
+    def boundary_dpsi(self, psi: np.ndarray) -> np.ndarray:
+        """d b / d psi = (h + h'') e_perp, shape (..., 2) [m/rad]."""
+        psi = np.asarray(psi, dtype=float)
+        rho = self.h(psi) + self.h(psi, 2)
+        return np.stack([-rho * np.sin(psi), rho * np.cos(psi)], axis=-1)
+
+
+@dataclass(frozen=True)
+class Circle(SupportShape):
+    radius: float
+
+    def h(self, psi, order=0):
+        psi = np.asarray(psi, dtype=float)
+        return np.full_like(psi, self.radius) if order == 0 else np.zeros_like(psi)
+
+
+@dataclass(frozen=True)
+class Ellipse(SupportShape):
+    """h(psi) = sqrt(a^2 cos^2 psi + b^2 sin^2 psi)."""
+
+    a: float
+    b: float
+
+    def h(self, psi, order=0):
+        psi = np.asarray(psi, dtype=float)
+        c2 = np.cos(2 * psi)
+        s2 = np.sin(2 * psi)
+        p = 0.5 * (self.a**2 + self.b**2)
+        q = 0.5 * (self.a**2 - self.b**2)
+        u = p + q * c2  # h^2
+        du, d2u, d3u = -2 * q * s2, -4 * q * c2, 8 * q * s2
+        h = np.sqrt(u)
+        if order == 0:
+            return h
+        h1 = du / (2 * h)
+        if order == 1:
+            return h1
+        h2 = (d2u - 2 * h1**2) / (2 * h)
+        if order == 2:
+            return h2
+        if order == 3:
+            return (d3u - 6 * h1 * h2) / (2 * h)
+        raise ValueError(f"order must be 0..3, got {order}")
+
+
+def shape_from_model(model: CircleShape | EllipseShape) -> SupportShape:
+    if isinstance(model, CircleShape):
+        return Circle(model.radius)
+    a, b = model.semi_axes
+    return Ellipse(a, b)

@@ -1,0 +1,86 @@
+"""Desired object trajectories and their time derivatives.
+
+The planner needs the pose p_O = (x_O, y_O, phi_O) and its derivatives up to
+the fourth: the resultant of Eqs. (29)-(30) uses the acceleration, and the
+palm-orientation rates phi_i_dot and phi_i_ddot (which the 1992 planner did
+not give, Section 5.1) need its third and fourth derivatives.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import make_interp_spline
+
+from planner.models import SampledTrajectory, SinusoidTrajectory
+
+ORDERS = 5  # derivatives 0..4
+
+
+@dataclass(frozen=True)
+class Samples:
+    """Sampled signal with derivatives: ``d[k]`` is the k-th derivative, shape (N, ...)."""
+
+    t: np.ndarray
+    d: tuple[np.ndarray, ...]
+
+
+def _bc(end_condition: str):
+    if end_condition == "not-a-knot":
+        return None
+    if end_condition == "natural":
+        cond = [(3, 0.0), (4, 0.0)]
+    else:  # at-rest
+        cond = [(1, 0.0), (2, 0.0)]
+    return (cond, cond)
+
+
+def spline_derivatives(t: np.ndarray, y: np.ndarray, end_condition: str, orders: int) -> tuple:
+    """Quintic interpolating B-spline of y(t) (axis 0) and its derivatives 0..orders-1."""
+    spl = make_interp_spline(t, y, k=5, bc_type=_bc(end_condition), axis=0)
+    return tuple(spl(t, nu=k) if k else np.asarray(y, dtype=float) for k in range(orders))
+
+
+def sinusoid(traj: SinusoidTrajectory) -> Samples:
+    """Eq. (35): x = x_init + A [sin(w t - pi/2) + 1] = x_init + A (1 - cos w t), w = 2 pi / T_m."""
+    n = traj.sample_count()
+    t = np.arange(n) / traj.rate
+    w = 2.0 * np.pi / traj.period
+    c, s = np.cos(w * t), np.sin(w * t)
+    x = [
+        traj.x_init + traj.amplitude * (np.sin(w * t - np.pi / 2) + 1.0),  # Eq. (35)
+        traj.amplitude * w * s,
+        traj.amplitude * w**2 * c,
+        -traj.amplitude * w**3 * s,
+        -traj.amplitude * w**4 * c,
+    ]
+    d = []
+    for k in range(ORDERS):
+        pose = np.zeros((n, 3))
+        pose[:, 0] = x[k]
+        if k == 0:
+            pose[:, 1] = traj.y
+            pose[:, 2] = traj.phi
+        d.append(pose)
+    return Samples(t, tuple(d))
+
+
+def sampled(traj: SampledTrajectory) -> Samples:
+    t = np.asarray(traj.t, dtype=float)
+    pose = np.column_stack([traj.x, traj.y, traj.phi]).astype(float)
+    return Samples(t, spline_derivatives(t, pose, traj.end_condition, ORDERS))
+
+
+def pose_samples(traj) -> Samples:
+    return sinusoid(traj) if isinstance(traj, SinusoidTrajectory) else sampled(traj)
+
+
+def per_sample(value, t: np.ndarray, width: int | None, end_condition: str, orders: int = 3):
+    """A constant or per-sample input as derivatives 0..orders-1, each (N,) or (N, width)."""
+    arr = np.asarray(value, dtype=float)
+    n = len(t)
+    shape = (n,) if width is None else (n, width)
+    if arr.ndim == (0 if width is None else 1):
+        return (np.broadcast_to(arr, shape).copy(),) + tuple(np.zeros(shape) for _ in range(orders - 1))
+    return spline_derivatives(t, arr, end_condition, orders)
