@@ -84,6 +84,7 @@ class Scenario:
     duration: float | None = None  # [s]; None: the plan's
     control_rate: float = 1000.0  # [Hz]
     substeps: int = 1  # RK4 steps per control period
+    torque_hold: str = "midpoint"  # "midpoint" | "state": value held over each period
     feedforward_phi: bool = False
     initial_squeeze: float | None = None  # [N]; None: DEFAULT_PAPER_SQUEEZE x weight
     initial_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -282,7 +283,10 @@ def run(sc: Scenario, plan_source=None, progress: bool = True) -> Result:
             F1m = cs_last.f1 + rng.normal(0.0, sc.force_noise, 2)
             y2_meas = float(e12_m @ F1m)
         out = ctrl(zeta_m, zeta_dot, tau, r, y2_measured=y2_meas, t=t)
-        applied = tau.copy()
+        # the torque held over [t, t + dt]: the integrator state, or (midpoint hold) its
+        # average over the period, tau + u dt / 2, which removes the half-period lag a plain
+        # hold of the integrator adds (the x error after 1 s drops from ~0.1 mm to ~microns)
+        applied = tau + 0.5 * dt * out.u if sc.torque_hold == "midpoint" else tau.copy()
         if comp_est is not None:
             applied += comp_est * np.tanh(qd[:6] / sc.friction_smoothing)
         if sc.quantize_torque:
