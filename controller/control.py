@@ -89,13 +89,22 @@ class NonlinearController:
         the object trajectory's derivatives are fed forward, as in the paper
         (Figure 8's lag).
     max_condition: largest accepted condition number of Phi.
+    position_integral: add the integral of the position error to the outer loop
+        (four poles at ``position_pole``). Not in the paper (whose position loop is
+        the third-order chain of Eq. (27)); it removes the steady error that
+        model-parameter errors leave, an option for the experiment scenario.
     """
 
     def __init__(self, model: TaskSpaceModel, position_pole: float = -10.0,
                  force_pole: float = -10.0, feedforward_phi: bool = False,
-                 max_condition: float = 1e9):
+                 max_condition: float = 1e9, position_integral: bool = False):
         self.model = model
         self.k0, self.k1, self.k2 = poles_to_gains(position_pole)
+        self.ki = 0.0
+        self.integral = np.zeros(5)
+        if position_integral:  # not in the paper: (s - pole)^4 with the error's integral
+            a = -position_pole
+            self.ki, self.k0, self.k1, self.k2 = a**4, 4 * a**3, 6 * a**2, 4 * a
         self.kf = -force_pole
         self.feedforward_phi = feedforward_phi
         self.max_condition = max_condition
@@ -108,7 +117,7 @@ class NonlinearController:
         return Phi, L, z3, y2, F1, F2, e12, cond
 
     def __call__(self, zeta, zeta_dot, tau, ref: Reference, y2_measured: float | None = None,
-                 t: float | None = None) -> ControlOutput:
+                 t: float | None = None, dt: float = 0.0) -> ControlOutput:
         """u = tau_dot of Eqs. (24)-(25) with the pole-placing outer loop."""
         Phi, L, z3, y2m, F1, F2, e12, cond = self.decoupling(zeta, zeta_dot, tau, t)
         zd, zdd, zddd = ref.zeta_d_dot.copy(), ref.zeta_d_ddot.copy(), ref.zeta_d_dddot.copy()
@@ -117,6 +126,9 @@ class NonlinearController:
         e0 = ref.zeta_d - zeta
         e0[2:] = (e0[2:] + np.pi) % (2 * np.pi) - np.pi  # angles
         v1 = zddd + self.k2 * (zdd - z3) + self.k1 * (zd - zeta_dot) + self.k0 * e0  # Eq. (27)
+        if self.ki:
+            v1 = v1 + self.ki * self.integral
+            self.integral = self.integral + dt * e0
         y2 = y2m if y2_measured is None else y2_measured
         v2 = ref.y2_d_dot + self.kf * (ref.y2_d - y2)  # Eq. (27), force chain
         u = np.linalg.solve(Phi, np.r_[v1, v2] - L)  # Eqs. (24)-(25)

@@ -84,6 +84,7 @@ class Scenario:
     duration: float | None = None  # [s]; None: the plan's
     control_rate: float = 1000.0  # [Hz]
     substeps: int = 1  # RK4 steps per control period
+    position_integral: bool = False  # not in the paper; see NonlinearController
     torque_hold: str = "midpoint"  # "midpoint" | "state": value held over each period
     feedforward_phi: bool = False
     initial_squeeze: float | None = None  # [N]; None: DEFAULT_PAPER_SQUEEZE x weight
@@ -236,7 +237,8 @@ def run(sc: Scenario, plan_source=None, progress: bool = True) -> Result:
     q, qd = T0.q, T0.q_dot
 
     model = TaskSpaceModel(est, c, BRANCHES)
-    ctrl = NonlinearController(model, feedforward_phi=sc.feedforward_phi)
+    ctrl = NonlinearController(model, feedforward_phi=sc.feedforward_phi,
+                               position_integral=sc.position_integral)
     weight = true.ball.mass * float(np.linalg.norm(g))
     squeeze = sc.initial_squeeze if sc.initial_squeeze is not None else DEFAULT_PAPER_SQUEEZE * weight
     y2_0 = f1_e12_desired(squeeze, est.ball.mass, np.zeros(2), g, T0.e12)
@@ -282,7 +284,7 @@ def run(sc: Scenario, plan_source=None, progress: bool = True) -> Result:
                 cs_last = plant.contact(q, qd, tau)[1]
             F1m = cs_last.f1 + rng.normal(0.0, sc.force_noise, 2)
             y2_meas = float(e12_m @ F1m)
-        out = ctrl(zeta_m, zeta_dot, tau, r, y2_measured=y2_meas, t=t)
+        out = ctrl(zeta_m, zeta_dot, tau, r, y2_measured=y2_meas, t=t, dt=dt)
         # the torque held over [t, t + dt]: the integrator state, or (midpoint hold) its
         # average over the period, tau + u dt / 2, which removes the half-period lag a plain
         # hold of the integrator adds (the x error after 1 s drops from ~0.1 mm to ~microns)
@@ -377,6 +379,7 @@ def compute_metrics(traj, plant: Plant, true: System, est: System, sc: Scenario,
     return dict(
         scenario=sc.name,
         feedforward_phi=sc.feedforward_phi,
+        position_integral=sc.position_integral,
         seed=sc.seed,
         max_abs_error_x_m=mx(ex),
         max_abs_error_y_m=mx(ey),

@@ -73,3 +73,44 @@ def test_plan_arrays_accepts_dicts():
                         "duration": 0.1, "rate": 1000.0}})
     a = ps.plan_arrays(plan)
     assert a["pose"].shape == (101, 3) and np.all(np.isfinite(a["phi1"]))
+
+
+def _short_request():
+    from controller.simulate import PAPER_REQUEST
+
+    req = json.loads(json.dumps(PAPER_REQUEST))
+    req["trajectory"]["duration"] = 0.3
+    return req
+
+
+def _real_plan_or_skip(req):
+    planner = pytest.importorskip("planner")
+    try:
+        return planner.plan(req)
+    except Exception as exc:  # the planner is developed in parallel
+        pytest.skip(f"planner.plan unavailable: {exc}")
+
+
+def test_in_process_planner_matches_closed_form_and_drives_a_run():
+    req = _short_request()
+    plan = _real_plan_or_skip(req)
+    a, b = ps.plan_arrays(plan), ps.plan_arrays(ClosedFormPlanSource().get_plan(req))
+    np.testing.assert_allclose(a["phi1"], b["phi1"], atol=1e-6)
+    np.testing.assert_allclose(a["phi2"], b["phi2"], atol=1e-6)
+    from dataclasses import replace
+
+    from controller.simulate import preset, run
+
+    r = run(replace(preset("paper"), request=req, duration=0.2), ps.InProcessPlanSource(),
+            progress=False)
+    assert r.metrics["slip_events"] == 0
+
+
+def test_http_plan_source_parses_a_real_plan():
+    req = _short_request()
+    plan = _real_plan_or_skip(req)
+    body = plan.model_dump(mode="json")
+    client = httpx.Client(transport=httpx.MockTransport(
+        lambda request: httpx.Response(200, json=body)))
+    got = ps.HttpPlanSource("http://svc", client=client).get_plan(req)
+    np.testing.assert_array_equal(ps.plan_arrays(got)["phi1"], ps.plan_arrays(plan)["phi1"])

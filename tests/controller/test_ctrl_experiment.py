@@ -1,0 +1,45 @@
+"""The experiment scenario (Section 5.2): Eq. (45) along the run, cones, reproducibility."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from ctrl_helpers import ClosedFormPlanSource
+
+from controller.simulate import eq45_check, estimated_system, preset, run, true_system
+
+SRC = ClosedFormPlanSource()
+
+
+@pytest.fixture(scope="module")
+def experiment_run():
+    return run(replace(preset("experiment"), duration=1.5), SRC, progress=False)
+
+
+def test_eq45_error_bound_holds_along_experiment(experiment_run):
+    """Appendix A: |e_cc| <= |e_1| + m|e_r| + |e_w| + |dm||r''_d| at every sample."""
+    r = experiment_run
+    true = true_system(r.scenario)
+    est, errors = estimated_system(true, r.scenario, np.random.default_rng(r.scenario.seed))
+    assert errors["object_mass"] != 0.0  # the bound is exercised with a real model error
+    chk = eq45_check(r.traj, true, est)
+    assert np.all(np.abs(chk["e_cc"]) <= chk["bound"] + 1e-9)
+    assert np.max(np.abs(chk["e_cc"])) > 0.1  # and e_cc is not trivially zero
+    assert r.metrics["eq45_holds"]
+
+
+def test_experiment_contacts_stay_in_their_cones(experiment_run):
+    m = experiment_run.metrics
+    assert m["slip_events"] == 0 and m["separation_events"] == 0
+    assert m["max_friction_angle_rad"] < np.arctan(0.5)
+
+
+def test_experiment_is_reproducible_by_seed():
+    sc = replace(preset("experiment"), duration=0.05, seed=5)
+    a = run(sc, SRC, progress=False).traj
+    b = run(sc, SRC, progress=False).traj
+    c = run(replace(sc, seed=6), SRC, progress=False).traj
+    np.testing.assert_array_equal(a["q"], b["q"])
+    assert not np.array_equal(a["q"], c["q"])
