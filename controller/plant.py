@@ -161,7 +161,10 @@ class Plant:
         self.coulomb = None if coulomb is None else np.asarray(coulomb, dtype=float)
         self.eps = eps
         self.alpha = baumgarte
-        self.acc, self.proj, self.kin = full_model()
+        from controller._casadi import FastFunction
+
+        acc, proj, self.kin = full_model()
+        self.acc, self.proj = FastFunction(acc), FastFunction(proj)
         self.B = np.asarray(B_matrix())
         self.events = EventLog()
         self.max_drift = 0.0  # largest |C(q)| left after projection [m]
@@ -180,7 +183,7 @@ class Plant:
     def accelerations(self, q, qd, tau):
         """q_ddot (9,), lambda (4,) and geometry (14,) from the KKT system above."""
         tau_total = tau + self.friction_torque(qd) if self.coulomb is not None else tau
-        out = np.asarray(self.acc(self._x(q, qd, tau_total))).ravel()
+        out = self.acc(self._x(q, qd, tau_total))
         return out[0:9], out[9:13], out[13:27]
 
     def contact_state(self, lam: np.ndarray, geo: np.ndarray) -> ContactState:
@@ -197,13 +200,13 @@ class Plant:
 
     def residual(self, q) -> np.ndarray:
         """C(q) (4,) [m]."""
-        return np.asarray(self.acc(self._x(q, np.zeros(9), np.zeros(6)))).ravel()[27:31]
+        return self.acc(self._x(q, np.zeros(9), np.zeros(6)))[27:31]
 
     # ------------------------------------------------------------ projection
     def project(self, q, qd, tol: float = 1e-13, max_iter: int = 4):
         """Gauss-Newton onto C(q) = 0, then the mass-weighted projection of q_dot on A q_dot = 0."""
         for it in range(max_iter):
-            out = np.asarray(self.proj(self._x(q, qd, np.zeros(6)))).ravel()
+            out = self.proj(self._x(q, qd, np.zeros(6)))
             C = out[18:22]
             if it == 0:
                 self.max_step_defect = max(self.max_step_defect, float(np.max(np.abs(C))))

@@ -173,6 +173,14 @@ def estimated_system(true: System, sc: Scenario, rng: np.random.Generator):
     return replace(true, ball=ball, arm1=a1, arm2=a2), errors
 
 
+def _e12(zeta: np.ndarray, R: float) -> np.ndarray:
+    """e12 from the task-space point: P_i = r_O - R n_i, so P_2 - P_1 = R (n_1 - n_2)."""
+    n1 = np.array([np.cos(zeta[3]), np.sin(zeta[3])])
+    n2 = np.array([np.cos(zeta[4]), np.sin(zeta[4])])
+    e = n1 - n2
+    return e / np.linalg.norm(e)
+
+
 class PlanReference:
     """The plan sampled at the control instants, with the set-points of Section 3.2."""
 
@@ -274,7 +282,7 @@ def run(sc: Scenario, plan_source=None, progress: bool = True) -> Result:
             zeta_m[2] += 0.5 * (dd[0] + dd[1]) / R
         i = ref.at(t)
         # force set-point, Eq. (38), on the controller's e12 estimate and mass estimate
-        _, _, _, _, _, _, e12_m = model.control_terms(zeta_m, zeta_dot, tau)
+        e12_m = _e12(zeta_m, R)
         y2_d = f1_e12_desired(ref.f_cc_d[i], est.ball.mass, ref.zeta_ddot[i, :2], g, e12_m)
         r = Reference(ref.zeta[i], ref.zeta_dot[i], ref.zeta_ddot[i], ref.zeta_dddot[i], y2_d,
                       ref.f_cc_d_dot[i])

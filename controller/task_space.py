@@ -138,11 +138,14 @@ class TaskSpaceModel:
         self.p = system.vector()
         self.c = np.asarray(c, dtype=float)
         self.branches = tuple(int(b) for b in branches)
-        self._model, self._control = compiled(self.branches)
+        from controller._casadi import FastFunction
+
+        model, control = compiled(self.branches)
+        self._model, self._control = FastFunction(model), FastFunction(control)
 
     def terms(self, zeta, zeta_dot) -> TaskSpaceTerms:
         x = np.concatenate([zeta, zeta_dot, np.zeros(6), self.p, self.c])
-        o = np.asarray(self._model(x)).ravel()
+        o = self._model(x)
         f, g, a, b = o[0:5], o[5:35].reshape(6, 5).T, o[35:37], o[37:49].reshape(6, 2).T
         a2, b2, e12 = o[49:51], o[51:63].reshape(6, 2).T, o[63:65]
         q, qd, cos2 = o[65:74], o[74:83], o[83:85]
@@ -153,7 +156,7 @@ class TaskSpaceModel:
     def control_terms(self, zeta, zeta_dot, tau):
         """(Phi, L, z3, y2, F1, F2, e12) of Eqs. (22)-(25), numpy arrays."""
         x = np.concatenate([zeta, zeta_dot, tau, self.p, self.c])
-        o = np.asarray(self._control(x)).ravel()
+        o = self._control(x)
         Phi = o[0:36].reshape(6, 6).T  # CasADi is column-major
         return Phi, o[36:42], o[42:47], float(o[47]), o[48:50], o[50:52], o[52:54]
 
