@@ -27,6 +27,12 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m bench.bench_planner
 
+openapi: $(STAMP)
+	$(BIN)/python -m service.openapi_dump openapi/openapi.json
+
+serve: $(STAMP)
+	$(BIN)/rolling-contacts serve
+
 lint: $(STAMP)
 	$(BIN)/ruff check planner service controller tests bench examples
 

@@ -1,0 +1,240 @@
+"""Every error the service sends, in one shape, mapped from planner and HTTP errors in one place.
+
+The shape (:class:`ErrorResponse`)::
+
+    {"error": {"code": "invalid_input", "message": "object.mass: must be greater than 0",
+               "field": "object.mass", "details": [{"field": ..., "message": ..., "type": ...}]}}
+
+``field`` is the dotted path of the offending request field (``null`` when the
+error is not about one field); ``details`` lists every validation error, the
+first of which is the one in ``message``.
+
+| status | code | when |
+|---|---|---|
+| 404 | ``not_found`` | no such path |
+| 405 | ``method_not_allowed`` | wrong method (the ``Allow`` header lists the right ones) |
+| 413 | ``body_too_large`` | body over ``ROLLING_CONTACTS_MAX_BODY_BYTES`` |
+| 413 | ``too_many_samples`` | trajectory over ``ROLLING_CONTACTS_MAX_SAMPLES`` |
+| 422 | ``invalid_input`` | a field is missing, of the wrong type, out of range, NaN or Infinity, ... |
+| 422 | ``malformed_json`` | the body is not JSON |
+| 422 | ``unknown_backend`` | backend unknown or not installed (the message names the installed ones) |
+| 500 | ``solver_error`` / ``internal_error`` | a solver or the service failed: a bug, please report it |
+| 503 | ``not_ready`` | GET /readyz before the solver packages are imported |
+| 504 | ``solver_time_limit`` | the solve took longer than ``ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S`` |
+
+A physically infeasible request is not an error: it gets 200 and the result
+carries ``status: "infeasible"`` and a ``diagnosis`` (see :mod:`service.app`).
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel, ConfigDict, Field
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from planner.errors import PlannerError, ProblemError, SolverError, SolverNotFound
+
+log = logging.getLogger("service")
+
+
+class ErrorDetail(BaseModel):
+    """One problem with the request."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    field: str | None = Field(None, description="Dotted path of the request field, if any.")
+    message: str = Field(..., description="What is wrong, for a person.")
+    type: str = Field(..., description="Machine-readable kind (pydantic's error type or ours).")
+
+
+class ErrorBody(BaseModel):
+    """What went wrong."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    code: str = Field(
+        ...,
+        description=(
+            "Stable machine-readable code: not_found, method_not_allowed, body_too_large, "
+            "too_many_samples, invalid_input, malformed_json, unknown_backend, solver_error, "
+            "internal_error, not_ready, solver_time_limit."
+        ),
+    )
+    message: str = Field(..., description="A sentence for a person, naming the field.")
+    field: str | None = Field(None, description="Dotted path of the offending field, if any.")
+    details: list[ErrorDetail] = Field(
+        default_factory=list, description="Every problem found (validation errors)."
+    )
+
+
+class ErrorResponse(BaseModel):
+    """The one error shape of the service."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    error: ErrorBody
+
+
+class ServiceError(Exception):
+    """An error the service answers with a status code and an :class:`ErrorBody`."""
+
+    def __init__(self, status: int, code: str, message: str, field: str | None = None,
+                 headers: dict[str, str] | None = None):
+        super().__init__(message)
+        self.status, self.code, self.message, self.field = status, code, message, field
+        self.headers = headers
+
+
+def error_response(status: int, code: str, message: str, field: str | None = None,
+                   details: list[dict] | None = None, headers: dict[str, str] | None = None
+                   ) -> JSONResponse:
+    body = {"error": {"code": code, "message": message, "field": field,
+                      "details": details or []}}
+    return JSONResponse(body, status_code=status, headers=headers)
+
+
+# Responses each operation declares in the OpenAPI (every status the service can send).
+_DESCRIPTIONS = {
+    404: "No such path.",
+    405: "Method not allowed on this path.",
+    413: "Request body or trajectory over the configured limit (body_too_large, "
+         "too_many_samples).",
+    422: "Invalid input (invalid_input, malformed_json, unknown_backend), with the field path.",
+    500: "A solver or the service failed on a valid request (solver_error, internal_error): "
+         "a bug, please report the request.",
+    503: "Not ready: still importing the solver packages (not_ready); retry after a second.",
+    504: "The solve took longer than the configured solver time limit (solver_time_limit).",
+}
+
+
+def responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI ``responses`` entries in the error shape for the given status codes."""
+    return {s: {"model": ErrorResponse, "description": _DESCRIPTIONS[s]} for s in statuses}
+
+
+SOLVE_RESPONSES = responses(413, 422, 500, 504)
+
+
+# ----------------------------------------------------------------------------- validation errors
+
+_FRIENDLY = {
+    "finite_number": "must be a finite number (NaN and Infinity are not JSON numbers)",
+    "missing": "is required",
+    "extra_forbidden": "is not a known field",
+}
+
+
+def _path(loc: tuple | list) -> str:
+    parts = [str(p) for p in loc]
+    if parts and parts[0] == "body":
+        parts = parts[1:]
+    return ".".join(parts)
+
+
+def _detail(err: dict) -> dict:
+    """One pydantic error as an :class:`ErrorDetail` dict, the message naming its field."""
+    field, kind = _path(err.get("loc", ())), err.get("type", "invalid")
+    msg = str(err.get("msg", "invalid"))
+    if kind == "json_invalid":
+        ctx = err.get("ctx") or {}
+        pos = err.get("loc", ("body", None))[-1]
+        return {"field": None, "type": kind,
+                "message": f"body is not valid JSON: {ctx.get('error', msg)} at character {pos}"}
+    if kind == "value_error":
+        # The planner's model validators say "name: what", name relative to the model.
+        msg = msg.removeprefix("Value error, ")
+        head, sep, rest = msg.partition(": ")
+        if sep and head.replace("_", "").replace(".", "").isalnum() and " " not in head:
+            field = f"{field}.{head}" if field else head
+            msg = rest
+    elif kind in _FRIENDLY:
+        msg = _FRIENDLY[kind]
+    else:
+        msg = msg[:1].lower() + msg[1:]
+    return {"field": field or None, "type": kind,
+            "message": f"{field}: {msg}" if field else msg}
+
+
+def validation_response(errors: list[dict]) -> JSONResponse:
+    details = [_detail(e) for e in errors] or [
+        {"field": None, "type": "invalid", "message": "invalid request"}]
+    first = details[0]
+    code = "malformed_json" if first["type"] == "json_invalid" else "invalid_input"
+    extra = f" (and {len(details) - 1} more)" if len(details) > 1 else ""
+    return error_response(422, code, first["message"] + extra, first["field"], details)
+
+
+# ----------------------------------------------------------------------------- handlers
+
+_HTTP_CODES = {404: "not_found", 405: "method_not_allowed", 413: "body_too_large"}
+
+
+def install(app: FastAPI) -> None:
+    """Register the handlers that turn every error into the one shape."""
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(request: Request, exc: RequestValidationError):
+        return validation_response(list(exc.errors()))
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException):
+        code = _HTTP_CODES.get(exc.status_code, "http_error")
+        message = str(exc.detail)
+        if exc.status_code == 413:
+            limit = request.app.state.settings.max_body_bytes
+            message = f"request body is over the limit of {limit} bytes"
+        elif exc.status_code == 404:
+            message = f"no such path: {request.url.path}"
+        elif exc.status_code == 405:
+            message = f"method {request.method} not allowed on {request.url.path}"
+        return error_response(exc.status_code, code, message,
+                              headers=getattr(exc, "headers", None))
+
+    @app.exception_handler(ServiceError)
+    async def _service(request: Request, exc: ServiceError):
+        details = [{"field": exc.field, "type": exc.code, "message": exc.message}]
+        return error_response(exc.status, exc.code, exc.message, exc.field, details,
+                              headers=exc.headers)
+
+    @app.exception_handler(PlannerError)
+    async def _planner(request: Request, exc: PlannerError):
+        return planner_error_response(exc)
+
+    @app.exception_handler(OverflowError)
+    async def _overflow(request: Request, exc: OverflowError):
+        # e.g. trajectory.duration x trajectory.rate overflows while the request is validated:
+        # bad input, not a server error.
+        log.warning("overflow on %s %s: %s", request.method, request.url.path, exc)
+        return error_response(
+            422, "invalid_input",
+            f"a number in the request is too large to compute with ({exc}); e.g. "
+            "trajectory.duration x trajectory.rate must give a finite sample count",
+            details=[{"field": None, "type": "overflow", "message": str(exc)}])
+
+    @app.exception_handler(Exception)
+    async def _internal(request: Request, exc: Exception):
+        log.exception("internal error on %s %s", request.method, request.url.path)
+        return error_response(500, "internal_error",
+                              f"internal error ({type(exc).__name__}); please report this request")
+
+
+def planner_error_response(exc: PlannerError) -> JSONResponse:
+    """ProblemError and SolverNotFound are bad input (422); SolverError is ours (500)."""
+    if isinstance(exc, SolverNotFound):
+        return error_response(422, "unknown_backend", str(exc), "backend",
+                              [{"field": "backend", "type": "unknown_backend",
+                                "message": str(exc)}])
+    if isinstance(exc, ProblemError):
+        message = f"{exc.field}: {exc.message}" if exc.field else exc.message
+        return error_response(422, "invalid_input", message, exc.field or None,
+                              [{"field": exc.field or None, "type": "problem_error",
+                                "message": message}])
+    if isinstance(exc, SolverError):
+        log.error("solver error: %s", exc)
+        return error_response(500, "solver_error", f"{exc}")
+    return error_response(422, "invalid_input", str(exc))

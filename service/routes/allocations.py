@@ -1,0 +1,38 @@
+"""POST /v1/allocations: contact forces at one instant (Section 3.1, Eqs. (15)-(20))."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Body, Request
+
+import planner
+from planner.models import AllocationRequest, AllocationResult
+
+from service.errors import SOLVE_RESPONSES
+from service.limits import check_backend
+from service.routes.examples import ALLOCATION_EXAMPLES
+from service.solve import run_solve
+
+router = APIRouter(prefix="/v1", tags=["allocations"])
+
+
+@router.post(
+    "/allocations",
+    operation_id="createAllocation",
+    summary="Allocate contact forces with friction cones at one instant",
+    response_model=AllocationResult,
+    responses={200: {"description": (
+        "Forces, status and residuals. An infeasible request is a result, not an error: "
+        "200 with `status` infeasible and a `diagnosis` naming the binding contact and "
+        "constraint and by how much it is violated."
+    )}, **SOLVE_RESPONSES},
+)
+async def create_allocation(
+    request: Request,
+    body: Annotated[AllocationRequest, Body(openapi_examples=ALLOCATION_EXAMPLES)],
+) -> AllocationResult:
+    """Minimum-norm contact forces that balance the wrench (Eqs. (29)-(30)) inside the
+    friction cones (Eqs. (15)-(16)), with f_cc >= f_cc^d for two contacts (Eq. (19))."""
+    check_backend(body.backend)
+    return await run_solve(request, lambda: planner.allocate(body))

@@ -1,0 +1,43 @@
+"""POST /v1/plans: contact-location planning along a trajectory (Section 4, Eqs. (29)-(35))."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Body, Request, Response
+
+import planner
+from planner.models import Plan, PlanRequest, dump_plan_json
+
+from service.errors import SOLVE_RESPONSES
+from service.limits import check_backend, check_samples
+from service.routes.examples import PLAN_EXAMPLES
+from service.solve import run_solve
+
+router = APIRouter(prefix="/v1", tags=["plans"])
+
+
+@router.post(
+    "/plans",
+    operation_id="createPlan",
+    summary="Plan palm orientations, contacts and forces along an object trajectory",
+    response_model=Plan,
+    responses={200: {"description": (
+        "The plan: per-sample columns and solver metadata. A physically infeasible request "
+        "is a result, not an error: 200 with `status` infeasible, `sample_status` per sample "
+        "and a `diagnosis` naming the sample, contact, constraint and violation."
+    )}, **SOLVE_RESPONSES},
+)
+async def create_plan(
+    request: Request,
+    body: Annotated[PlanRequest, Body(openapi_examples=PLAN_EXAMPLES)],
+) -> Response:
+    """Per sample: the resultant f_r, m_r (Eqs. (29)-(30)), the contact locations that centre
+    each force in its friction cone with f_cc = f_cc^d (Eqs. (31)-(34)), the palm orientations
+    phi1, phi2 and their derivatives, and the forces from the chosen backend (Eqs. (15)-(20)).
+    """
+    check_samples(body, request.app.state.settings)
+    check_backend(body.backend)
+    # Encoded in the worker thread with orjson (dump_plan_json), not jsonable_encoder.
+    content = await run_solve(request, lambda: dump_plan_json(planner.plan(body)))
+    return Response(content, media_type="application/json")
