@@ -71,7 +71,7 @@ class ArmParams:
 
     def scaled(self, mass: float = 1.0, com: float = 1.0, inertia: float = 1.0) -> ArmParams:
         """A copy with masses, centre-of-mass distances and inertias scaled per link."""
-        s = lambda v, k: tuple(float(x) * float(kk) for x, kk in zip(v, np.broadcast_to(k, 3)))  # noqa: E731
+        s = lambda v, k: tuple(float(x) * float(kk) for x, kk in zip(v, np.broadcast_to(k, 3)))
         return replace(self, masses=s(self.masses, mass), com=s(self.com, com),
                        inertia=s(self.inertia, inertia))
 
@@ -109,7 +109,7 @@ class Ball:
     mu: float = 0.5
 
     @property
-    def I(self) -> float:  # noqa: E743 - the paper's symbol
+    def I(self) -> float:
         return self.inertia if self.inertia is not None else 2.0 / 3.0 * self.mass * self.radius**2
 
 

@@ -383,7 +383,7 @@ def compute_metrics(traj, plant: Plant, true: System, est: System, sc: Scenario,
             clear = min(clear, link_clearance(q[3 * j:3 * j + 3], arm, q[6:8], true.ball.radius))
     events = [e.as_dict() for e in plant.events.events]
     sim_t = float(len(t) / sc.control_rate)
-    mx = lambda a: float(np.max(a)) if len(a) else float("nan")  # noqa: E731
+    mx = lambda a: float(np.max(a)) if len(a) else float("nan")
     return dict(
         scenario=sc.name,
         feedforward_phi=sc.feedforward_phi,

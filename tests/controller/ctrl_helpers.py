@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+
 BRANCHES = (-1, 1)
 
 
@@ -47,7 +48,7 @@ class ClosedFormPlanSource:
         xddd = -A * w**3 * np.cos(w * t - np.pi / 2)
         z = np.zeros(n)
         pose = np.column_stack([x, z + tr["y"], z + tr["phi"]])
-        stack = lambda a: np.column_stack([a, z, z])  # noqa: E731
+        stack = lambda a: np.column_stack([a, z, z])
         fr = m * (np.column_stack([xdd, z]) - g)  # f_r = m r'' - w, Eq. (29)
         u = np.column_stack([fr[:, 1], -fr[:, 0]]) / np.linalg.norm(fr, axis=1)[:, None]
         f1 = fr / 2 + fcc * u
@@ -55,7 +56,7 @@ class ClosedFormPlanSource:
         phi1 = np.arctan2(f1[:, 1], f1[:, 0])
         phi2 = np.unwrap(np.arctan2(f2[:, 1], f2[:, 0]))
         dt = 1.0 / tr["rate"]
-        d1 = lambda a: np.gradient(a, dt)  # noqa: E731
+        d1 = lambda a: np.gradient(a, dt)
         n1 = np.column_stack([np.cos(phi1), np.sin(phi1)])
         n2 = np.column_stack([np.cos(phi2), np.sin(phi2)])
         P1 = pose[:, :2] - R * n1

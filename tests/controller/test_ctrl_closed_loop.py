@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from ctrl_helpers import ClosedFormPlanSource
 
-from controller.simulate import eq45_check, preset, run, true_system, estimated_system
+from controller.simulate import preset, run
 
 SRC = ClosedFormPlanSource()
 

@@ -40,7 +40,7 @@ def test_eq26_28_closed_loop_is_linear_and_decoupled(system):
     ref = Reference(zeta + 0.01, np.zeros(5), np.zeros(5), np.zeros(5), 5.0)
     out = ctrl(zeta, zd, tau, ref)
     h = 1e-6
-    zn = lambda s: model.control_terms(zeta + s * zd, zd + s * out.z3, tau + s * out.u)  # noqa: E731
+    zn = lambda s: model.control_terms(zeta + s * zd, zd + s * out.z3, tau + s * out.u)
     p, m = zn(h), zn(-h)
     zddd = (p[2] - m[2]) / (2 * h)
     y2d = (p[3] - m[3]) / (2 * h)

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from ctrl_helpers import BRANCHES, planned_phis, random_task_point
 
 from controller.arms import System, link_clearance
 from controller.plant import Plant
 from controller.task_space import TaskSpaceModel
-from ctrl_helpers import BRANCHES, planned_phis, random_task_point
 
 
 def _zeta_ddot(qdd):
