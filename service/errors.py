@@ -17,6 +17,7 @@ first of which is the one in ``message``.
 | 413 | ``too_many_samples`` | trajectory over ``ROLLING_CONTACTS_MAX_SAMPLES`` |
 | 422 | ``invalid_input`` | a field is missing, of the wrong type, out of range, NaN or Infinity, ... |
 | 422 | ``malformed_json`` | the body is not JSON |
+| 422 | ``degenerate_input`` | numbers the planner cannot compute with (a 1e-300 m radius, ...) |
 | 422 | ``unknown_backend`` | backend unknown or not installed (the message names the installed ones) |
 | 500 | ``solver_error`` / ``internal_error`` | a solver or the service failed: a bug, please report it |
 | 503 | ``not_ready`` | GET /readyz before the solver packages are imported |
@@ -61,7 +62,7 @@ class ErrorBody(BaseModel):
         ...,
         description=(
             "Stable machine-readable code: not_found, method_not_allowed, body_too_large, "
-            "too_many_samples, invalid_input, malformed_json, unknown_backend, solver_error, "
+            "too_many_samples, invalid_input, malformed_json, degenerate_input, unknown_backend, solver_error, "
             "internal_error, not_ready, solver_time_limit."
         ),
     )
@@ -104,7 +105,8 @@ _DESCRIPTIONS = {
     405: "Method not allowed on this path.",
     413: "Request body or trajectory over the configured limit (body_too_large, "
          "too_many_samples).",
-    422: "Invalid input (invalid_input, malformed_json, unknown_backend), with the field path.",
+    422: "Invalid input (invalid_input, malformed_json, degenerate_input, unknown_backend), "
+         "with the field path when there is one.",
     500: "A solver or the service failed on a valid request (solver_error, internal_error): "
          "a bug, please report the request.",
     503: "Not ready: still importing the solver packages (not_ready); retry after a second.",
@@ -129,11 +131,17 @@ _FRIENDLY = {
 }
 
 
+def _is_union_label(part: str) -> bool:
+    """pydantic names the union member that failed ("list[float]", "constrained-float")."""
+    return "[" in part or part.startswith(("constrained-", "function-")) or part in (
+        "float", "int", "str", "bool", "list", "dict", "tuple", "none")
+
+
 def _path(loc: tuple | list) -> str:
     parts = [str(p) for p in loc]
     if parts and parts[0] == "body":
         parts = parts[1:]
-    return ".".join(parts)
+    return ".".join(p for p in parts if not _is_union_label(p))
 
 
 def _detail(err: dict) -> dict:
@@ -141,10 +149,10 @@ def _detail(err: dict) -> dict:
     field, kind = _path(err.get("loc", ())), err.get("type", "invalid")
     msg = str(err.get("msg", "invalid"))
     if kind == "json_invalid":
-        ctx = err.get("ctx") or {}
-        pos = err.get("loc", ("body", None))[-1]
+        ctx, loc = err.get("ctx") or {}, tuple(err.get("loc", ()))
+        where = f" at character {loc[-1]}" if loc and isinstance(loc[-1], int) else ""
         return {"field": None, "type": kind,
-                "message": f"body is not valid JSON: {ctx.get('error', msg)} at character {pos}"}
+                "message": f"body is not valid JSON: {ctx.get('error', msg)}{where}"}
     if kind == "value_error":
         # The planner's model validators say "name: what", name relative to the model.
         msg = msg.removeprefix("Value error, ")
@@ -183,6 +191,12 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException):
+        if exc.status_code == 400:  # FastAPI could not read the body (e.g. not UTF-8)
+            cause = exc.__cause__
+            why = f" ({type(cause).__name__}: {cause})" if cause else ""
+            message = f"body is not valid JSON{why}"
+            return error_response(422, "malformed_json", message, details=[
+                {"field": None, "type": "json_invalid", "message": message}])
         code = _HTTP_CODES.get(exc.status_code, "http_error")
         message = str(exc.detail)
         if exc.status_code == 413:

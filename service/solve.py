@@ -16,9 +16,37 @@ import anyio
 import anyio.to_thread
 from fastapi import Request
 
-from service.errors import ServiceError
+from planner.errors import PlannerError
+
+from service.errors import ServiceError, log
 
 T = TypeVar("T")
+
+
+def _guarded(fn: Callable[[], T]) -> Callable[[], T]:
+    """Numerical failures inside the planner on a schema-valid request are bad input (422).
+
+    The planner raises :class:`PlannerError` for what it checks; a numpy or scipy
+    ``ValueError``/``ArithmeticError`` (``LinAlgError: SVD did not converge`` for a
+    5e-324 m ellipse) means the numbers were degenerate. It is answered 422
+    ``degenerate_input`` and logged with its traceback, so the planner can learn to
+    reject it by name. Anything else stays a 500: a bug.
+    """
+
+    def call() -> T:
+        try:
+            return fn()
+        except PlannerError:
+            raise
+        except (ArithmeticError, ValueError) as exc:
+            log.warning("degenerate input: %s: %s", type(exc).__name__, exc, exc_info=True)
+            raise ServiceError(
+                422, "degenerate_input",
+                f"the planner could not compute this request ({type(exc).__name__}: {exc}); "
+                "a size, mass or other number is too small, too large or degenerate",
+            ) from exc
+
+    return call
 
 
 def _limiter(request: Request) -> anyio.CapacityLimiter:
@@ -34,7 +62,7 @@ async def run_solve(request: Request, fn: Callable[[], T]) -> T:
     try:
         with anyio.fail_after(limit):
             return await anyio.to_thread.run_sync(
-                fn, abandon_on_cancel=True, limiter=_limiter(request)
+                _guarded(fn), abandon_on_cancel=True, limiter=_limiter(request)
             )
     except TimeoutError:
         raise ServiceError(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Body, Request
+from fastapi import APIRouter, Body, Depends, Request
 
 import planner
 from planner.models import AllocationRequest, AllocationResult
@@ -13,6 +13,7 @@ from service.errors import SOLVE_RESPONSES
 from service.limits import check_backend
 from service.routes.examples import ALLOCATION_EXAMPLES
 from service.solve import run_solve
+from service.strict import strict_json
 
 router = APIRouter(prefix="/v1", tags=["allocations"])
 
@@ -22,6 +23,7 @@ router = APIRouter(prefix="/v1", tags=["allocations"])
     operation_id="createAllocation",
     summary="Allocate contact forces with friction cones at one instant",
     response_model=AllocationResult,
+    dependencies=[Depends(strict_json(AllocationRequest))],
     responses={200: {"description": (
         "Forces, status and residuals. An infeasible request is a result, not an error: "
         "200 with `status` infeasible and a `diagnosis` naming the binding contact and "

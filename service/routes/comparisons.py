@@ -4,15 +4,16 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Body, Request
+from fastapi import APIRouter, Body, Depends, Request
 
-import planner
+from planner.compare import compare  # not planner.compare: the submodule shadows it
 from planner.models import ComparisonReport, ComparisonRequest
 
 from service.errors import SOLVE_RESPONSES
 from service.limits import check_backend, check_samples
 from service.routes.examples import COMPARISON_EXAMPLES
 from service.solve import run_solve
+from service.strict import strict_json
 
 router = APIRouter(prefix="/v1", tags=["comparisons"])
 
@@ -22,6 +23,7 @@ router = APIRouter(prefix="/v1", tags=["comparisons"])
     operation_id="createComparison",
     summary="Run one plan or allocation request on a list of backends",
     response_model=ComparisonReport,
+    dependencies=[Depends(strict_json(ComparisonRequest))],
     responses={200: {"description": (
         "Per backend: status, build and solve time, iterations, largest force deviation "
         "from the reference, residuals; a backend that gave no answer says why in `error`."
@@ -37,4 +39,4 @@ async def create_comparison(
     check_backend(body.reference, "reference")
     for k, name in enumerate(body.backends or []):
         check_backend(name, f"backends.{k}")
-    return await run_solve(request, lambda: planner.compare(body))
+    return await run_solve(request, lambda: compare(body))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Body, Request, Response
+from fastapi import APIRouter, Body, Depends, Request, Response
 
 import planner
 from planner.models import Plan, PlanRequest, dump_plan_json
@@ -13,6 +13,7 @@ from service.errors import SOLVE_RESPONSES
 from service.limits import check_backend, check_samples
 from service.routes.examples import PLAN_EXAMPLES
 from service.solve import run_solve
+from service.strict import strict_json
 
 router = APIRouter(prefix="/v1", tags=["plans"])
 
@@ -22,6 +23,7 @@ router = APIRouter(prefix="/v1", tags=["plans"])
     operation_id="createPlan",
     summary="Plan palm orientations, contacts and forces along an object trajectory",
     response_model=Plan,
+    dependencies=[Depends(strict_json(PlanRequest))],
     responses={200: {"description": (
         "The plan: per-sample columns and solver metadata. A physically infeasible request "
         "is a result, not an error: 200 with `status` infeasible, `sample_status` per sample "

@@ -1,0 +1,39 @@
+"""Fixtures for the service tests: an app with small limits, and an in-process client."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+
+from service.app import create_app, warm_up
+from service.settings import Settings
+
+ROOT = Path(__file__).resolve().parents[2]
+
+# Small enough that generated trajectories stay cheap, large enough for the paper at 100 Hz.
+TEST_SETTINGS = dict(max_samples=1001, max_body_bytes=1_000_000, solver_time_limit_s=60.0)
+
+
+def make_app(**overrides):
+    app = create_app(Settings(**{**TEST_SETTINGS, **overrides}))
+    warm_up(app)
+    return app
+
+
+@pytest.fixture(scope="module")
+def app():
+    return make_app()
+
+
+@pytest.fixture(scope="module")
+def client(app):
+    with TestClient(app, raise_server_exceptions=False) as c:
+        yield c
+
+
+@pytest.fixture(scope="session")
+def paper_request() -> dict:
+    return json.loads((ROOT / "examples" / "paper.json").read_text())
