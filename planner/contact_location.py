@@ -327,10 +327,17 @@ def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, dt_orders=None) ->
         p = _minimax_contacts(shape, start, fr[i], mr[i], fc[i], po[i])
         z[i, :2] = p if p is not None else z0[i, :2]
         z[i, 2:] = np.nan
-    # Rates by implicit differentiation (exact samples only; others by finite differences).
+    # Rates by implicit differentiation where the Jacobian is regular. Where it is
+    # singular (a rotationally symmetric shape: Eq. (32) holds for any contacts) and
+    # Newton did not move from the circle guess, the guess's exact rates hold.
     rates = np.zeros((n, 4))
     accel = np.zeros((n, 4))
-    ex = np.flatnonzero(exact)
+    _, Jz0 = residual_and_jacobian(shape, np.nan_to_num(z), fr, mr, fc, po)
+    regular = exact & (np.linalg.cond(Jz0) < 1e10)
+    on_guess = exact & ~regular & np.all(np.abs(z - z0) < 1e-12, axis=1)
+    rates[on_guess] = np.column_stack([guess.phi1_dot, guess.phi2_dot, np.zeros(n), np.zeros(n)])[on_guess]
+    accel[on_guess] = np.column_stack([guess.phi1_ddot, guess.phi2_ddot, np.zeros(n), np.zeros(n)])[on_guess]
+    ex = np.flatnonzero(regular)
     if len(ex):
         def jac_p(zz, p):  # d residual / d p for p = (f_r x, f_r y, m_r, f_cc, phi_o), (N, 4, 5)
             Jp = np.zeros((len(zz), 4, 5))
@@ -359,13 +366,14 @@ def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, dt_orders=None) ->
         rates[ex] = zd
         accel[ex] = (zdp - zdm) / (2 * h)
     phi1, phi2 = _branch(z[:, 0], z[:, 1])
-    if (~exact).any() and dt_orders is not None:
+    numeric = ~(regular | on_guess)
+    if numeric.any() and dt_orders is not None and n > 2:
         t = dt_orders
         for col, ph in ((0, phi1), (1, phi2)):
-            g1 = np.gradient(ph, t)
-            g2 = np.gradient(g1, t)
-            rates[~exact, col] = g1[~exact]
-            accel[~exact, col] = g2[~exact]
+            g1 = np.gradient(ph, t, edge_order=2)
+            g2 = np.gradient(g1, t, edge_order=2)
+            rates[numeric, col] = g1[numeric]
+            accel[numeric, col] = g2[numeric]
     return ContactPlan(phi1, phi2, rates[:, 0], rates[:, 1], accel[:, 0], accel[:, 1],
                        z[:, 2], z[:, 3], exact)
 

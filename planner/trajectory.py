@@ -26,19 +26,19 @@ class Samples:
     d: tuple[np.ndarray, ...]
 
 
-def _bc(end_condition: str):
+def _bc(end_condition: str, trailing: tuple):
     if end_condition == "not-a-knot":
         return None
-    if end_condition == "natural":
-        cond = [(3, 0.0), (4, 0.0)]
-    else:  # at-rest
-        cond = [(1, 0.0), (2, 0.0)]
+    zero = np.zeros(trailing)
+    orders = (3, 4) if end_condition == "natural" else (1, 2)  # at-rest: v = a = 0
+    cond = [(k, zero) for k in orders]
     return (cond, cond)
 
 
 def spline_derivatives(t: np.ndarray, y: np.ndarray, end_condition: str, orders: int) -> tuple:
     """Quintic interpolating B-spline of y(t) (axis 0) and its derivatives 0..orders-1."""
-    spl = make_interp_spline(t, y, k=5, bc_type=_bc(end_condition), axis=0)
+    y = np.asarray(y, dtype=float)
+    spl = make_interp_spline(t, y, k=5, bc_type=_bc(end_condition, y.shape[1:]), axis=0)
     return tuple(spl(t, nu=k) if k else np.asarray(y, dtype=float) for k in range(orders))
 
 
