@@ -78,7 +78,7 @@ class ErrorResponse(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    error: ErrorBody
+    error: ErrorBody = Field(..., description="What went wrong.")
 
 
 class ServiceError(Exception):

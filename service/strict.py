@@ -33,8 +33,9 @@ def strict_json(model: type[BaseModel]) -> Callable:
             # duration x rate overflowing): still bad input, never a 500.
             raise RequestValidationError([{
                 "type": "invalid_request", "loc": ("body",),
-                "msg": f"the request could not be validated ({type(exc).__name__}: {exc}); "
-                       "check list lengths and the size of the numbers",
+                "msg": f"the request could not be validated ({type(exc).__name__}: {exc}): an "
+                       "empty list, or a number too large to compute with (e.g. "
+                       "trajectory.duration x trajectory.rate)",
             }]) from None
 
     return check
