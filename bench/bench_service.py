@@ -68,9 +68,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--url", help="use a server already running there instead of starting one")
     args = p.parse_args(argv)
 
-    import planner
     from fastapi.encoders import jsonable_encoder
 
+    import planner
     from planner.models import dump_plan_json
 
     request = json.loads((ROOT / "examples" / "paper.json").read_text())

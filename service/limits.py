@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from planner.backends import available_backends
 from planner.models import PlanRequest
-
 from service.errors import ServiceError
 from service.settings import Settings
 

@@ -10,14 +10,14 @@ its result discarded. The limit counts the time spent queued for a thread.
 
 from __future__ import annotations
 
-from typing import Callable, TypeVar
+from collections.abc import Callable
+from typing import TypeVar
 
 import anyio
 import anyio.to_thread
 from fastapi import Request
 
 from planner.errors import PlannerError
-
 from service.errors import ServiceError, log
 
 T = TypeVar("T")

@@ -10,7 +10,7 @@ Infinity are rejected by the models' ``allow_inf_nan=False``), and raises
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from fastapi import Request
 from fastapi.exceptions import RequestValidationError

@@ -8,7 +8,6 @@ from fastapi import APIRouter, Body, Depends, Request
 
 import planner
 from planner.models import AllocationRequest, AllocationResult
-
 from service.errors import SOLVE_RESPONSES
 from service.limits import check_backend
 from service.routes.examples import ALLOCATION_EXAMPLES

@@ -6,7 +6,6 @@ from fastapi import APIRouter
 
 from planner.backends import available_backends, get_backend
 from planner.models import BackendDescription
-
 from service.errors import responses
 
 router = APIRouter(prefix="/v1", tags=["backends"])

@@ -8,7 +8,6 @@ from fastapi import APIRouter, Body, Depends, Request
 
 from planner.compare import compare  # not planner.compare: the submodule shadows it
 from planner.models import ComparisonReport, ComparisonRequest
-
 from service.errors import SOLVE_RESPONSES
 from service.limits import check_backend, check_samples
 from service.routes.examples import COMPARISON_EXAMPLES

@@ -8,7 +8,6 @@ from fastapi import APIRouter, Body, Depends, Request, Response
 
 import planner
 from planner.models import Plan, PlanRequest, dump_plan_json
-
 from service.errors import SOLVE_RESPONSES
 from service.limits import check_backend, check_samples
 from service.routes.examples import PLAN_EXAMPLES

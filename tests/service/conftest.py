@@ -14,7 +14,7 @@ from service.settings import Settings
 ROOT = Path(__file__).resolve().parents[2]
 
 # Small enough that generated trajectories stay cheap, large enough for the paper at 100 Hz.
-TEST_SETTINGS = dict(max_samples=1001, max_body_bytes=1_000_000, solver_time_limit_s=60.0)
+TEST_SETTINGS = {"max_samples": 1001, "max_body_bytes": 1_000_000, "solver_time_limit_s": 60.0}
 
 
 def make_app(**overrides):

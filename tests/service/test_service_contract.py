@@ -20,9 +20,9 @@ import pytest
 import schemathesis
 from hypothesis import HealthCheck, settings
 from schemathesis.config import SchemathesisConfig
+from tests_service_helpers import CONTRACT_EXAMPLES, CONTRACT_SEED, make_contract_app
 
 from planner.backends import available_backends
-from tests_service_helpers import CONTRACT_EXAMPLES, CONTRACT_SEED, make_contract_app
 
 CONFIG = SchemathesisConfig.from_str(f"""
 seed = {CONTRACT_SEED}

@@ -83,8 +83,8 @@ def test_paper_plan_same_physics_as_in_process(server, paper_request):
     (b'{"object": {"shape": {"kind": "circle", "radius": -1}}}', 422, "invalid_input"),
     (b'{"object": {"inertia": -1}}', 422, "invalid_input"),
     (b'{"friction_coefficient": 0}', 422, "invalid_input"),
-    (b'{"trajectory": {"kind": "samples", "t": [0, 1, 1, 2, 3, 4], "x": [0, 0, 0, 0, 0, 0], '
-     b'"y": [0, 0, 0, 0, 0, 0], "phi": [0, 0, 0, 0, 0, 0]}}', 422, "invalid_input"),
+    ((b'{"trajectory": {"kind": "samples", "t": [0, 1, 1, 2, 3, 4], "x": [0, 0, 0, 0, 0, 0], '
+     b'"y": [0, 0, 0, 0, 0, 0], "phi": [0, 0, 0, 0, 0, 0]}}'), 422, "invalid_input"),
     (b'{"backend": "cplex"}', 422, "unknown_backend"),
     (b'{"trajectory": {"kind": "sinusoid", "duration": 1000, "rate": 1000}}', 413,
      "too_many_samples"),
@@ -112,7 +112,7 @@ def test_simulation_driven_over_http_matches_in_process(server, tmp_path):
     proc = subprocess.run(
         [str(BIN / "rolling-contacts"), "simulate", "--service", server, "--duration", "0.2",
          "--no-progress", "-o", str(out)],
-        capture_output=True, text=True, timeout=600,
+        capture_output=True, text=True, timeout=600, check=False,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "scenario paper" in proc.stdout

@@ -13,12 +13,10 @@ import pytest
 
 import planner
 from planner.backends import available_backends
-from planner.compare import compare
 from planner.models import Plan
 from service.app import create_app
 from service.routes.examples import ALLOCATION_EXAMPLES, HOLD, SHORT_PLAN
 from service.settings import Settings
-from tests_service_helpers import make_contract_app  # noqa: F401  (same helpers module)
 
 COLUMNS = ("phi1", "phi2", "phi1_dot", "phi2_dot", "f1", "f2", "f_cc", "contact1", "contact2")
 

@@ -38,7 +38,7 @@ def test_stable_operation_ids():
 
 def test_every_status_code_and_the_error_shape_are_declared():
     spec = create_app().openapi()
-    for (method, path), _ in OPERATION_IDS.items():
+    for (method, path) in OPERATION_IDS:
         responses = spec["paths"][path][method]["responses"]
         assert "500" in responses
         if method == "post":

@@ -6,9 +6,9 @@ from service.app import create_app, warm_up
 from service.settings import Settings
 
 CONTRACT_SEED = 19920101
-CONTRACT_EXAMPLES = 150
+CONTRACT_EXAMPLES = 300
 # Trajectories of more than 60 samples get 413, so a comparison on all 16 backends stays < 1 s.
-CONTRACT_SETTINGS = dict(max_samples=60, max_body_bytes=200_000, solver_time_limit_s=30.0)
+CONTRACT_SETTINGS = {"max_samples": 60, "max_body_bytes": 200_000, "solver_time_limit_s": 30.0}
 
 
 def make_contract_app():
