@@ -2,8 +2,8 @@
 
 Plans examples/paper.json (Eq. (35), T_m = 4 s, y_O = 0.3 m, f_cc^d = 10 N),
 compares the installed force-allocation backends on a one-second excerpt, draws
-the plan, and, when the controller is installed, runs the closed-loop
-simulation of Section 5.1. Everything lands in out/.
+the plan, and runs the closed-loop simulation of Section 5.1 with and without
+feed-forward of the planned palm rates. Everything lands in out/.
 """
 
 from __future__ import annotations
@@ -87,15 +87,29 @@ def main() -> int:
         print(f"  {b.name:22s} {b.status.value:10s} max deviation {dev:>10s}  "
               f"solve {b.solve_time_s * 1e3:8.2f} ms")
 
-    try:
-        from controller.simulate import run_demo
-    except ImportError:
-        run_demo = None
-    if run_demo is not None:
-        print("\n== Closed-loop simulation of Section 5.1 ==")
-        run_demo(OUT / "paper_sim")
-    print(f"\nResults in {OUT}/ : paper_plan.json, paper_plan.png, paper_compare.json"
-          + (", paper_sim/" if run_demo is not None else ""))
+    from dataclasses import replace
+
+    from controller.simulate import preset, run, write_outputs
+
+    print("\n== Closed-loop simulation of Section 5.1 (8 s at 1 kHz) ==")
+    rows = []
+    for ff, folder in ((False, "paper_sim"), (True, "paper_sim_feedforward")):
+        result = run(replace(preset("paper"), feedforward_phi=ff), progress=True)
+        write_outputs(result, OUT / folder)
+        m = result.metrics
+        rows.append((folder, m))
+        print(f"  {folder}: peak error x {1e3 * m['max_abs_error_x_m']:.2f} mm, "
+              f"y {1e3 * m['max_abs_error_y_m']:.3f} mm; after 1 s "
+              f"{1e3 * max(m['max_abs_error_after_1s_x_m'], m['max_abs_error_after_1s_y_m']):.4f} mm; "
+              f"f_cc time constant {m['f_cc_time_constant_s']:.3f} s; "
+              f"max phi error after 1 s {m['max_phi_error_after_1s_rad']:.2e} rad; "
+              f"slip {m['slip_events']}, separation {m['separation_events']}; "
+              f"{m['realtime_ratio']:.2f}x real time")
+    ratio = rows[0][1]["max_phi_error_after_1s_rad"] / rows[1][1]["max_phi_error_after_1s_rad"]
+    print(f"  feed-forward of the planned phi rates cuts the phi lag of Figure 8 {ratio:.0f}x")
+    print(f"\nResults in {OUT}/ : paper_plan.json, paper_plan.png, paper_compare.json,\n"
+          f"  paper_sim/ (Figures 7-9 without phi feed-forward, as in the paper),\n"
+          f"  paper_sim_feedforward/ (the same with the planned phi rates fed forward)")
     return 0
 
 

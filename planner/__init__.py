@@ -52,7 +52,7 @@ def allocate(request, *, backend: str | None = None) -> AllocationResult:
 
 
 def compare(request, *, backends=None, reference: str | None = None) -> ComparisonReport:
-    """Run one plan or allocation request on several backends. See :mod:`planner.compare`."""
-    from planner.compare import compare as _compare
+    """Run one plan or allocation request on several backends. See :mod:`planner.comparison`."""
+    from planner.comparison import compare as _compare
 
     return _compare(request, backends=backends, reference=reference)

@@ -194,7 +194,12 @@ def build_problem(
         if l != 2:
             raise ValueError("critical_force needs exactly two contacts")
         e12 = points[:, 1] - points[:, 0]
-        e12 = e12 / np.linalg.norm(e12, axis=1, keepdims=True)
+        dist = np.linalg.norm(e12, axis=1, keepdims=True)
+        if not np.all(np.isfinite(dist) & (dist > 1e-12)):
+            from planner.errors import ProblemError
+
+            raise ProblemError("contacts", "the two contacts coincide, so e12 is undefined")
+        e12 = e12 / dist
         fcc = np.broadcast_to(np.asarray(critical_force, dtype=float), (N,))
         r1 = np.zeros((N, n_var))
         r1[:, :d] = -e12  # f_1 . e12 >= f_cc^d, Eq. (33)

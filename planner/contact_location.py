@@ -150,10 +150,18 @@ def contact_geometry(shape: SupportShape, phi, phi_o):
     return n, rho, drho, psi
 
 
-def residual_and_jacobian(shape: SupportShape, z, f_r, m_r, f_cc, phi_o):
+def _dot(a, b):
+    return np.einsum("ij,ij->i", a, b)
+
+
+def residual_and_jacobian(shape: SupportShape, z, f_r, m_r, f_cc, phi_o, critical):
     """Residual of Eqs. (31)-(33) and its Jacobian in z = (phi_1, phi_2, F_1, F_2).
 
-    Shapes: z (N, 4), f_r (N, 2), m_r, f_cc, phi_o (N,). Returns r (N, 4), J (N, 4, 4).
+    Shapes: z (N, 4), f_r (N, 2), m_r, f_cc, phi_o (N,); ``critical`` (N,) of 0/1
+    says which contact carries f_cc^d in Eq. (33). The paper designates P_1
+    "without loss of generality"; for a non-circular object the load decides
+    which contact is critical, so both designations are tried.
+    Returns r (N, 4), J (N, 4, 4).
     """
     phi1, phi2, F1, F2 = z.T
     n1, rho1, drho1, psi1 = contact_geometry(shape, phi1, phi_o)
@@ -161,10 +169,11 @@ def residual_and_jacobian(shape: SupportShape, z, f_r, m_r, f_cc, phi_o):
     d = rho2 - rho1
     dn = np.linalg.norm(d, axis=1)
     e = d / dn[:, None]
+    c2 = np.asarray(critical) == 1
     r = np.empty((len(z), 4))
     r[:, :2] = F1[:, None] * n1 + F2[:, None] * n2 - f_r  # Eq. (31)
     r[:, 2] = F1 * shape.h(psi1, 1) + F2 * shape.h(psi2, 1) - m_r  # Eq. (32): rho x n = h'(psi)
-    r[:, 3] = F1 * np.einsum("ij,ij->i", n1, e) - f_cc  # Eq. (33)
+    r[:, 3] = np.where(c2, -F2 * _dot(n2, e), F1 * _dot(n1, e)) - f_cc  # Eq. (33)
 
     J = np.zeros((len(z), 4, 4))
     J[:, :2, 0] = F1[:, None] * perp(n1)
@@ -176,23 +185,27 @@ def residual_and_jacobian(shape: SupportShape, z, f_r, m_r, f_cc, phi_o):
     J[:, 2, 2] = shape.h(psi1, 1)
     J[:, 2, 3] = shape.h(psi2, 1)
 
-    def de_dphi(dd):  # derivative of e = d / |d| for a change dd of d
-        return (dd - np.einsum("ij,ij->i", e, dd)[:, None] * e) / dn[:, None]
+    def de(dd):  # change of e = d / |d| for a change dd of d
+        return (dd - _dot(e, dd)[:, None] * e) / dn[:, None]
 
-    J[:, 3, 0] = F1 * (np.einsum("ij,ij->i", perp(n1), e) + np.einsum("ij,ij->i", n1, de_dphi(-drho1)))
-    J[:, 3, 1] = F1 * np.einsum("ij,ij->i", n1, de_dphi(drho2))
-    J[:, 3, 2] = np.einsum("ij,ij->i", n1, e)
+    de1, de2 = de(-drho1), de(drho2)
+    zero = np.zeros(len(z))
+    row1 = np.stack([F1 * (_dot(perp(n1), e) + _dot(n1, de1)), F1 * _dot(n1, de2),
+                     _dot(n1, e), zero], axis=1)
+    row2 = np.stack([-F2 * _dot(n2, de1), -F2 * (_dot(perp(n2), e) + _dot(n2, de2)),
+                     zero, -_dot(n2, e)], axis=1)
+    J[:, 3, :] = np.where(c2[:, None], row2, row1)
     return r, J
 
 
-def _newton(shape, z0, f_r, m_r, f_cc, phi_o):
-    """Damped Newton, vectorised over samples. Returns z, converged mask, residual norm."""
+def _newton(shape, z0, f_r, m_r, f_cc, phi_o, critical):
+    """Damped Newton, vectorised over samples. Returns z and a converged mask."""
     z = z0.copy()
-    r, J = residual_and_jacobian(shape, z, f_r, m_r, f_cc, phi_o)
+    r, J = residual_and_jacobian(shape, z, f_r, m_r, f_cc, phi_o, critical)
     res = np.linalg.norm(r, axis=1)
     for _ in range(NEWTON_MAX_ITER):
-        active = res > NEWTON_TOL
-        if not active.any():
+        active = np.flatnonzero(res > NEWTON_TOL)
+        if not len(active):
             break
         Ja, ra = J[active], r[active]
         ok = np.abs(np.linalg.det(Ja)) > 1e-300
@@ -205,9 +218,8 @@ def _newton(shape, z0, f_r, m_r, f_cc, phi_o):
         alpha = np.ones(len(za))
         for _ls in range(12):
             trial = za + alpha[:, None] * step
-            rt, _ = residual_and_jacobian(
-                shape, trial, f_r[active], m_r[active], f_cc[active], phi_o[active]
-            )
+            rt, _ = residual_and_jacobian(shape, trial, f_r[active], m_r[active], f_cc[active],
+                                          phi_o[active], critical[active])
             rn = np.linalg.norm(rt, axis=1)
             better = np.isfinite(rn) & (rn < best_res)
             best_z[better], best_res[better] = trial[better], rn[better]
@@ -215,19 +227,39 @@ def _newton(shape, z0, f_r, m_r, f_cc, phi_o):
             if not pending.any():
                 break
             alpha = np.where(pending, alpha * 0.5, alpha)
+        if np.all(best_res >= res[active]):
+            break  # no sample made progress
         z[active] = best_z
-        r, J = residual_and_jacobian(shape, z, f_r, m_r, f_cc, phi_o)
+        r, J = residual_and_jacobian(shape, z, f_r, m_r, f_cc, phi_o, critical)
         res = np.linalg.norm(r, axis=1)
-    converged = (res <= 1e-10) & (z[:, 2] > 0) & (z[:, 3] > 0)
-    return z, converged, res
+    return z, (res <= 1e-10) & (z[:, 2] > 0) & (z[:, 3] > 0)
 
 
-def _eq34_holds(shape, z, f_cc, phi_o, tol=1e-9):
+def _other_holds(shape, z, f_cc, phi_o, critical, tol=1e-9):
+    """Eq. (34) for the non-critical contact (sign restored): it carries >= f_cc^d along e12."""
     n1, rho1, *_ = contact_geometry(shape, z[:, 0], phi_o)
     n2, rho2, *_ = contact_geometry(shape, z[:, 1], phi_o)
     d = rho2 - rho1
     e = d / np.linalg.norm(d, axis=1)[:, None]
-    return -z[:, 3] * np.einsum("ij,ij->i", n2, e) >= f_cc - tol  # Eq. (34), sign restored
+    other = np.where(critical == 1, z[:, 2] * _dot(n1, e), -z[:, 3] * _dot(n2, e))
+    return other >= f_cc - tol
+
+
+def _solve_exact(shape, z0, fr, mr, fc, po):
+    """Newton with contact 1, then contact 2, as the critical contact. Returns z, ok, critical."""
+    n = len(z0)
+    z = np.full((n, 4), np.nan)
+    ok = np.zeros(n, dtype=bool)
+    crit = np.zeros(n, dtype=int)
+    for c in (0, 1):
+        todo = np.flatnonzero(~ok)
+        if not len(todo):
+            break
+        cc = np.full(len(todo), c)
+        zc, conv = _newton(shape, z0[todo], fr[todo], mr[todo], fc[todo], po[todo], cc)
+        conv &= _other_holds(shape, zc, fc[todo], po[todo], cc)
+        z[todo[conv]], ok[todo[conv]], crit[todo[conv]] = zc[conv], True, c
+    return z, ok, crit
 
 
 def forces_at_contacts(shape, phi1, phi2, f_r, m_r, f_cc, phi_o, critical: int = 0):
@@ -256,119 +288,128 @@ def forces_at_contacts(shape, phi1, phi2, f_r, m_r, f_cc, phi_o, critical: int =
 
 def friction_angles(f, n):
     """Signed angle from the normal n to the force f [rad]."""
-    return np.arctan2(cross2(n, f), np.einsum("ij,ij->i", n, f))
+    return np.arctan2(cross2(n, f), _dot(n, f))
 
 
-def _minimax_contacts(shape, z0, f_r, m_r, f_cc, phi_o):
-    """Contacts minimising max(|alpha_1|, |alpha_2|) where Eqs. (31)-(34) have no root."""
+def minimax_contacts(shape, z0, f_r, m_r, f_cc, phi_o):
+    """Contacts minimising max(|alpha_1|, |alpha_2|) at one sample where (31)-(34) have no root.
 
-    def angles(p, critical):
-        f1, f2, e = forces_at_contacts(
-            shape, p[:1], p[1:2], f_r[None], np.array([m_r]), np.array([f_cc]),
-            np.array([phi_o]), critical,
-        )
-        a1 = friction_angles(f1, unit(p[:1]))[0]
-        a2 = friction_angles(f2, unit(p[1:2]))[0]
-        other = (-f2 @ e[0])[0] if critical == 0 else (f1 @ e[0])[0]
-        return a1, a2, other
+    SLSQP on (phi_1, phi_2, t): minimise t subject to t >= +-alpha_k and Eq. (34)
+    for the non-critical contact. The critical contact of the warm start is tried
+    first, the other only if that fails. Cost: a few ms per sample.
+    """
+    fr = np.asarray(f_r, dtype=float)
+
+    def values(p, critical):
+        n1, n2 = unit(p[0]), unit(p[1])
+        _, rho1, *_ = contact_geometry(shape, p[:1], phi_o)
+        _, rho2, *_ = contact_geometry(shape, p[1:2], phi_o)
+        d = (rho2 - rho1)[0]
+        e = d / np.hypot(*d)
+        r1, r2 = rho1[0], rho2[0]
+        A = np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0],
+                      [-r1[1], r1[0], -r2[1], r2[0]], [0.0, 0.0, 0.0, 0.0]])
+        if critical == 0:
+            A[3, :2] = e
+        else:
+            A[3, 2:] = -e
+        x = np.linalg.solve(A, np.array([fr[0], fr[1], m_r, f_cc]))
+        f1, f2 = x[:2], x[2:]
+        a1 = np.arctan2(n1[0] * f1[1] - n1[1] * f1[0], n1 @ f1)
+        a2 = np.arctan2(n2[0] * f2[1] - n2[1] * f2[0], n2 @ f2)
+        other = -f2 @ e if critical == 0 else f1 @ e
+        return np.array([p[2] - a1, p[2] + a1, p[2] - a2, p[2] + a2, other - f_cc])
 
     best = None
     for critical in (0, 1):
-        cons = [
-            {"type": "ineq", "fun": lambda p, c=critical, s=s, k=k: p[2] - s * angles(p, c)[k]}
-            for s in (1.0, -1.0)
-            for k in (0, 1)
-        ]
-        cons.append({"type": "ineq", "fun": lambda p, c=critical: angles(p, c)[2] - f_cc})
-        a1, a2, _ = angles(z0[:2], critical)
-        x0 = np.array([z0[0], z0[1], max(abs(a1), abs(a2))])
-        sol = minimize(lambda p: p[2], x0, method="SLSQP", constraints=cons,
-                       options={"ftol": 1e-12, "maxiter": 200})
-        if sol.success and (best is None or sol.x[2] < best[1]):
+        try:
+            v = values(np.r_[z0[:2], 0.0], critical)
+        except np.linalg.LinAlgError:
+            continue
+        x0 = np.r_[z0[:2], np.max(np.abs(v[:4]))]
+        sol = minimize(lambda p: p[2], x0, jac=lambda p: np.array([0.0, 0.0, 1.0]),
+                       method="SLSQP", constraints=[{"type": "ineq", "fun": values,
+                                                      "args": (critical,)}],
+                       options={"ftol": 1e-10, "maxiter": 60})
+        if np.all(values(sol.x, critical) >= -1e-8) and (best is None or sol.x[2] < best[1]):
             best = (sol.x[:2], sol.x[2])
+            if v[4] >= 0:  # the warm start's designation was already consistent
+                break
     return None if best is None else best[0]
 
 
-def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, dt_orders=None) -> ContactPlan:
+def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, t=None) -> ContactPlan:
     """Solve Eqs. (31)-(34) for every sample; see the module docstring.
 
     f_r, m_r, f_cc, phi_o are tuples (value, first, second derivative) of arrays.
-    Rates come from the implicit-function theorem: J_z z_dot = -(dr/dp) p_dot,
+    1. Newton on all samples at once from the circle closed form at the shape's
+       mean radius, with contact 1 and then contact 2 as the critical contact.
+    2. Continuation: samples the batch missed are retried in trajectory order
+       from their converged neighbour.
+    3. Samples with no root get the minimax contacts (flagged not exact).
+    Rates come from the implicit-function theorem, J_z z_dot = -(dr/dp) p_dot,
     and z_ddot from differentiating that identity once more (the derivative of
-    J along the trajectory is taken by a central difference of the analytic
-    Jacobian, step 1e-6 s, O(1e-12) relative error).
+    J_z along the trajectory by a central difference of the analytic Jacobian,
+    step 1e-6 s); at non-exact samples, by differentiating the planned phi.
     """
     fr, mr, fc, po = f_r[0], m_r[0], f_cc[0], phi_o[0]
     n = len(fc)
-    # Initial guess: the circle closed form at the shape's mean radius.
     guess = circle_closed_form(f_r, f_cc)
     z0 = np.column_stack([guess.phi1, guess.phi2, guess.force1, guess.force2])
-    z, conv, _ = _newton(shape, z0, fr, mr, fc, po)
-    conv &= _eq34_holds(shape, z, fc, po)
-    # Continuation along the trajectory from converged neighbours.
-    if conv.any() and not conv.all():
-        for direction in (1, -1):
-            order = range(n) if direction == 1 else range(n - 1, -1, -1)
+    z, exact, crit = _solve_exact(shape, z0, fr, mr, fc, po)
+    if exact.any() and not exact.all():
+        for order in (range(n), range(n - 1, -1, -1)):
             last = None
             for i in order:
-                if conv[i]:
+                if exact[i]:
                     last = i
-                    continue
-                if last is None:
-                    continue
-                zi, ci, _ = _newton(shape, z[last:last + 1], fr[i:i + 1], mr[i:i + 1],
-                                    fc[i:i + 1], po[i:i + 1])
-                if ci[0] and _eq34_holds(shape, zi, fc[i:i + 1], po[i:i + 1])[0]:
-                    z[i], conv[i], last = zi[0], True, i
-    exact = conv.copy()
-    # No root: minimax friction angle, warm-started from the previous sample.
-    for i in np.flatnonzero(~exact):
-        start = z[i - 1, :2] if i > 0 else z0[i, :2]
-        p = _minimax_contacts(shape, start, fr[i], mr[i], fc[i], po[i])
+                elif last is not None:
+                    s = slice(i, i + 1)
+                    zi, oi, ci = _solve_exact(shape, z[last:last + 1], fr[s], mr[s], fc[s], po[s])
+                    if oi[0]:
+                        z[i], exact[i], crit[i], last = zi[0], True, ci[0], i
+    missing = np.flatnonzero(~exact)
+    for i in missing:  # warm start from the previous sample's contacts
+        start = z[i - 1, :2] if i > 0 and np.all(np.isfinite(z[i - 1, :2])) else z0[i, :2]
+        p = minimax_contacts(shape, start, fr[i], mr[i], fc[i], po[i])
         z[i, :2] = p if p is not None else z0[i, :2]
         z[i, 2:] = np.nan
-    # Rates by implicit differentiation where the Jacobian is regular. Where it is
-    # singular (a rotationally symmetric shape: Eq. (32) holds for any contacts) and
-    # Newton did not move from the circle guess, the guess's exact rates hold.
+
     rates = np.zeros((n, 4))
     accel = np.zeros((n, 4))
-    _, Jz0 = residual_and_jacobian(shape, np.nan_to_num(z), fr, mr, fc, po)
+    # Implicit differentiation where the Jacobian is regular. Where it is singular
+    # (a rotationally symmetric shape: Eq. (32) holds for any contacts) and Newton
+    # did not move from the circle guess, the guess's exact rates hold.
+    _, Jz0 = residual_and_jacobian(shape, np.nan_to_num(z), fr, mr, fc, po, crit)
     regular = exact & (np.linalg.cond(Jz0) < 1e10)
     on_guess = exact & ~regular & np.all(np.abs(z - z0) < 1e-12, axis=1)
-    rates[on_guess] = np.column_stack([guess.phi1_dot, guess.phi2_dot, np.zeros(n), np.zeros(n)])[on_guess]
-    accel[on_guess] = np.column_stack([guess.phi1_ddot, guess.phi2_ddot, np.zeros(n), np.zeros(n)])[on_guess]
+    guess_rates = np.column_stack([guess.phi1_dot, guess.phi2_dot, np.zeros((n, 2))])
+    guess_accel = np.column_stack([guess.phi1_ddot, guess.phi2_ddot, np.zeros((n, 2))])
+    rates[on_guess], accel[on_guess] = guess_rates[on_guess], guess_accel[on_guess]
     ex = np.flatnonzero(regular)
     if len(ex):
-        def jac_p(zz, p):  # d residual / d p for p = (f_r x, f_r y, m_r, f_cc, phi_o), (N, 4, 5)
-            Jp = np.zeros((len(zz), 4, 5))
-            Jp[:, 0, 0] = Jp[:, 1, 1] = -1.0
-            Jp[:, 2, 2] = Jp[:, 3, 3] = -1.0
-            h = 1e-7
-            r_plus, _ = residual_and_jacobian(shape, zz, p[:, :2], p[:, 2], p[:, 3], p[:, 4] + h)
-            r_minus, _ = residual_and_jacobian(shape, zz, p[:, :2], p[:, 2], p[:, 3], p[:, 4] - h)
-            Jp[:, :, 4] = (r_plus - r_minus) / (2 * h)
-            return Jp
-
-        def pvec(k, idx):
-            return np.column_stack([f_r[k][idx], m_r[k][idx], f_cc[k][idx], phi_o[k][idx]])
+        def pvec(k):
+            return np.column_stack([f_r[k][ex], m_r[k][ex], f_cc[k][ex], phi_o[k][ex]])
 
         def zdot_at(zz, p, pd):
-            _, Jz = residual_and_jacobian(shape, zz, p[:, :2], p[:, 2], p[:, 3], p[:, 4])
-            rhs = -np.einsum("nij,nj->ni", jac_p(zz, p), pd)
+            # dr/dp for p = (f_r (2), m_r, f_cc, phi_o): -I on the first four; phi_o numerically
+            _, Jz = residual_and_jacobian(shape, zz, p[:, :2], p[:, 2], p[:, 3], p[:, 4], crit[ex])
+            h = 1e-7
+            rp, _ = residual_and_jacobian(shape, zz, p[:, :2], p[:, 2], p[:, 3], p[:, 4] + h, crit[ex])
+            rm, _ = residual_and_jacobian(shape, zz, p[:, :2], p[:, 2], p[:, 3], p[:, 4] - h, crit[ex])
+            rhs = pd[:, :4] - (rp - rm) / (2 * h) * pd[:, 4:5]
             return np.linalg.solve(Jz, rhs[..., None])[..., 0]
 
-        p0, p1, p2 = pvec(0, ex), pvec(1, ex), pvec(2, ex)
+        p0, p1, p2 = pvec(0), pvec(1), pvec(2)
         zd = zdot_at(z[ex], p0, p1)
-        # z_ddot = d/dt z_dot along (z_dot, p_dot, p_ddot): central difference in time.
-        h = 1e-6
+        h = 1e-6  # z_ddot = d/dt z_dot along (z_dot, p_dot, p_ddot)
         zdp = zdot_at(z[ex] + h * zd, p0 + h * p1, p1 + h * p2)
         zdm = zdot_at(z[ex] - h * zd, p0 - h * p1, p1 - h * p2)
         rates[ex] = zd
         accel[ex] = (zdp - zdm) / (2 * h)
     phi1, phi2 = _branch(z[:, 0], z[:, 1])
     numeric = ~(regular | on_guess)
-    if numeric.any() and dt_orders is not None and n > 2:
-        t = dt_orders
+    if numeric.any() and t is not None and n > 2:
         for col, ph in ((0, phi1), (1, phi2)):
             g1 = np.gradient(ph, t, edge_order=2)
             g2 = np.gradient(g1, t, edge_order=2)
@@ -382,4 +423,4 @@ def plan_contacts(shape: SupportShape, f_r, m_r, f_cc, phi_o, t) -> ContactPlan:
     """Dispatch: circle with m_r = 0 everywhere -> closed form; otherwise the general solver."""
     if isinstance(shape, Circle) and np.all(np.abs(m_r[0]) <= 1e-12):
         return circle_closed_form(f_r, f_cc)
-    return general_shape(shape, f_r, m_r, f_cc, phi_o, dt_orders=t)
+    return general_shape(shape, f_r, m_r, f_cc, phi_o, t)

@@ -68,6 +68,8 @@ DEFAULT_RADIUS = 0.11
 DEFAULT_MASS = 0.43
 DEFAULT_FRICTION = 0.5
 MIN_SAMPLES = 6  # a quintic interpolant needs six points
+MAX_SAMPLES = 10_000_000  # a hard ceiling; the service sets a lower, configurable one
+MIN_LENGTH = 1e-6  # [m] smallest accepted object dimension (below it the geometry degenerates)
 
 
 class _Model(BaseModel):
@@ -81,16 +83,26 @@ class CircleShape(_Model):
     """A disc (the planar section of the paper's ball)."""
 
     kind: Literal["circle"] = "circle"
-    radius: Positive = Field(DEFAULT_RADIUS, description="Radius R [m].")
+    radius: Annotated[float, Field(ge=MIN_LENGTH, le=1e3, allow_inf_nan=False)] = Field(
+        DEFAULT_RADIUS, description="Radius R [m], 1e-6 to 1e3."
+    )
 
 
 class EllipseShape(_Model):
     """An ellipse with semi-axes along the object's body x and y axes."""
 
     kind: Literal["ellipse"] = "ellipse"
-    semi_axes: tuple[Positive, Positive] = Field(
-        ..., description="Semi-axes (a, b) along the body x and y axes [m]."
-    )
+    semi_axes: tuple[
+        Annotated[float, Field(ge=MIN_LENGTH, le=1e3, allow_inf_nan=False)],
+        Annotated[float, Field(ge=MIN_LENGTH, le=1e3, allow_inf_nan=False)],
+    ] = Field(..., description="Semi-axes (a, b) along the body x and y axes [m], 1e-6 to 1e3.")
+
+    @model_validator(mode="after")
+    def _aspect(self) -> "EllipseShape":
+        a, b = self.semi_axes
+        if max(a, b) / min(a, b) > 1e3:
+            raise ValueError("semi_axes: aspect ratio above 1000 is not supported")
+        return self
 
 
 Shape = Annotated[Union[CircleShape, EllipseShape], Field(discriminator="kind")]
@@ -134,6 +146,15 @@ class SinusoidTrajectory(_Model):
     period: Positive = Field(4.0, description="Period T_m [s].")
     duration: Positive = Field(8.0, description="Duration of the plan [s].")
     rate: Positive = Field(1000.0, description="Sample rate [Hz].")
+
+    @model_validator(mode="after")
+    def _count(self) -> "SinusoidTrajectory":
+        n = self.duration * self.rate
+        if not np.isfinite(n) or n + 1 > MAX_SAMPLES:
+            raise ValueError(f"duration: duration x rate gives more than {MAX_SAMPLES} samples")
+        if round(n) + 1 < 2:
+            raise ValueError("duration: duration x rate must give at least two samples")
+        return self
 
     def sample_count(self) -> int:
         return int(round(self.duration * self.rate)) + 1
@@ -230,14 +251,23 @@ class PlanRequest(_Model):
         ),
     )
     backend: str = Field("closed-form", description="Force-allocation backend; see GET /v1/backends.")
-    backend_options: BackendOptions = Field(default_factory=BackendOptions)
+    backend_options: BackendOptions = Field(
+        default_factory=BackendOptions, description="Tolerances and limits for the backend."
+    )
 
     @model_validator(mode="after")
     def _per_sample_lengths(self) -> "PlanRequest":
         n = self.trajectory.sample_count()
         for name in ("critical_force", "external_wrench"):
             value = getattr(self, name)
+            if isinstance(value, list) and not value:
+                raise ValueError(f"{name}: an empty list; give one value or one per sample")
             per = isinstance(value, list) and (name == "critical_force" or isinstance(value[0], list))
+            if per and n < MIN_SAMPLES:
+                raise ValueError(
+                    f"{name}: per-sample values need at least {MIN_SAMPLES} samples "
+                    "(a quintic interpolant gives their rates)"
+                )
             if per and len(value) != n:
                 raise ValueError(f"{name}: has {len(value)} samples, the trajectory has {n}")
         return self
@@ -281,7 +311,9 @@ class AllocationRequest(_Model):
         0.0, description="Lower bound on every normal force f_k.n_k, Eq. (15) [N]."
     )
     backend: str = Field("closed-form", description="Force-allocation backend.")
-    backend_options: BackendOptions = Field(default_factory=BackendOptions)
+    backend_options: BackendOptions = Field(
+        default_factory=BackendOptions, description="Tolerances and limits for the backend."
+    )
 
     @model_validator(mode="after")
     def _dims(self) -> "AllocationRequest":
@@ -304,6 +336,11 @@ class AllocationRequest(_Model):
             raise ValueError(f"reference_point: needs {dim} components")
         if self.critical_force is not None and len(self.contacts) != 2:
             raise ValueError("critical_force: defined for exactly two contacts (Eq. 19)")
+        if self.critical_force is not None:
+            gap = np.subtract(self.contacts[1].point, self.contacts[0].point)
+            dist = float(np.linalg.norm(gap))
+            if not np.isfinite(dist) or dist < 1e-9:
+                raise ValueError("contacts.1.point: coincides with contact 0, so e12 is undefined")
         return self
 
 
@@ -363,9 +400,9 @@ class Diagnosis(_Model):
 class SolverInfo(_Model):
     """What the backend did."""
 
-    backend: str
+    backend: str = Field(..., description="Backend name, as in GET /v1/backends.")
     solver: str = Field(..., description="The solver package the backend drives.")
-    solver_version: str
+    solver_version: str = Field(..., description="Versions of the packages involved.")
     build_time_s: NonNegative = Field(..., description="Time to build the problem(s) [s].")
     solve_time_s: NonNegative = Field(..., description="Time in the solver(s) [s].")
     iterations: int = Field(..., description="Total solver iterations over all solves.")
@@ -381,7 +418,7 @@ class SolverInfo(_Model):
 class AllocationResult(_Model):
     """Forces at one instant."""
 
-    status: Status
+    status: Status = Field(..., description="Solver status in the common status type.")
     forces: list[list[Finite]] = Field(..., description="Force by each contact on the object [N].")
     normal_forces: list[Finite] = Field(..., description="f_k.n_k [N].")
     friction_angles: list[NonNegative] = Field(
@@ -391,10 +428,16 @@ class AllocationResult(_Model):
     internal_force: Finite | None = Field(
         None, description="Interaction force f_I = (f_1 - f_2).e12 of Eq. (18) [N]."
     )
-    balance_residual: NonNegative
-    cone_violation: NonNegative
-    diagnosis: Diagnosis | None = None
-    solver: SolverInfo
+    balance_residual: NonNegative = Field(
+        ..., description="Wrench-balance residual |A f - w| [N or N m]."
+    )
+    cone_violation: NonNegative = Field(
+        ..., description="Largest violation of (15)-(16) and the critical-force bounds [N]."
+    )
+    diagnosis: Diagnosis | None = Field(
+        None, description="Binding contact and constraint when the request is infeasible."
+    )
+    solver: SolverInfo = Field(..., description="What the backend did.")
 
 
 class Plan(_Model):
@@ -438,8 +481,8 @@ class Plan(_Model):
     resultant_force: Column2 = Field(..., description="f_r of Eq. (29) [N].")
     resultant_moment: Column = Field(..., description="m_r of Eq. (30) [N m].")
     sample_status: SampleStatusColumn = Field(..., description="Outcome of each sample.")
-    diagnosis: Diagnosis | None = Field(None, description="The worst infeasible sample, if any.")
-    solver: SolverInfo
+    diagnosis: Diagnosis | None = Field(None, description="The first infeasible sample, if any.")
+    solver: SolverInfo = Field(..., description="What the backend did.")
 
     def array(self, name: str) -> np.ndarray:
         """A column as a numpy array (N, or N x 2 / N x 3)."""
@@ -452,8 +495,10 @@ class Plan(_Model):
 class ComparisonRequest(_Model):
     """Run one plan or allocation request on a list of backends."""
 
-    plan: PlanRequest | None = None
-    allocation: AllocationRequest | None = None
+    plan: PlanRequest | None = Field(None, description="A plan request to run on each backend.")
+    allocation: AllocationRequest | None = Field(
+        None, description="An allocation request to run on each backend."
+    )
     backends: list[str] | None = Field(
         None, description="Backends to run (default: every installed one)."
     )
@@ -467,32 +512,42 @@ class ComparisonRequest(_Model):
 
 
 class BackendComparison(_Model):
-    name: str
-    status: Status
-    build_time_s: NonNegative
-    solve_time_s: NonNegative
-    iterations: int
+    """One backend's run in a comparison."""
+
+    name: str = Field(..., description="Backend name.")
+    status: Status = Field(..., description="Worst status over the samples.")
+    build_time_s: NonNegative = Field(..., description="Time to build the problem(s) [s].")
+    solve_time_s: NonNegative = Field(..., description="Time in the solver(s) [s].")
+    iterations: int = Field(..., description="Total solver iterations (0 where not reported).")
     max_force_deviation_n: NonNegative | None = Field(
         None, description="Largest |f - f_reference| over all samples and contacts [N]."
     )
-    max_balance_residual: NonNegative
-    max_cone_violation: NonNegative
+    max_balance_residual: NonNegative = Field(
+        ..., description="Largest wrench-balance residual [N or N m]."
+    )
+    max_cone_violation: NonNegative = Field(
+        ..., description="Largest violation of the cone and bound rows [N]."
+    )
     error: str | None = Field(None, description="Why the backend gave no answer, if it did not.")
 
 
 class ComparisonReport(_Model):
-    reference: str
-    backends: list[BackendComparison]
+    """Backends side by side on one request."""
+
+    reference: str = Field(..., description="Backend the deviations are measured against.")
+    backends: list[BackendComparison] = Field(..., description="One row per backend.")
 
 
 class BackendDescription(_Model):
-    name: str
-    solver: str
-    solver_version: str
+    """An installed backend and what it can solve."""
+
+    name: str = Field(..., description="Backend name to put in `backend`.")
+    solver: str = Field(..., description="The solver package it drives.")
+    solver_version: str = Field(..., description="Versions of the packages involved.")
     qp: bool = Field(..., description="Solves quadratic programs with linear cones.")
     socp: bool = Field(..., description="Solves second-order cones exactly.")
     batched: bool = Field(..., description="Solves all samples as one problem.")
-    warm_start: bool
+    warm_start: bool = Field(..., description="Warm-starts each solve from the previous sample.")
 
 
 def dump_plan_json(plan: Plan) -> bytes:

@@ -47,11 +47,18 @@ class Backend:
             if not np.all(np.isfinite(getattr(problem, name))):
                 raise ProblemError(name, "problem data must be finite")
         try:
-            return self._solve(problem, options)
+            sol = self._solve(problem, options)
         except PlannerError:
             raise
         except Exception as exc:  # native solver errors never leak
             raise SolverError(f"{self.name} failed: {exc}") from exc
+        if problem.infeasible_equalities is not None:
+            # The balance rows were inconsistent (dropped as dependent by build_problem):
+            # no force can meet them, whatever the solver made of the rest.
+            bad = problem.infeasible_equalities > 0
+            sol.x[bad] = np.nan
+            sol.status[bad] = Status.infeasible.value
+        return sol
 
     def _solve(self, problem: ForceProblem, options: BackendOptions) -> ForceSolution:
         raise NotImplementedError

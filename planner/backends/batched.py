@@ -86,7 +86,7 @@ class BatchedOSQP(_Batched):
         hi = np.r_[problem.b.ravel(), problem.h.ravel()]
         tol = self.tol(options)
         solver = osqp.OSQP()
-        settings = dict(verbose=False, eps_abs=tol, eps_rel=tol, polish=True,
+        settings = dict(verbose=False, eps_abs=tol, eps_rel=tol, polishing=True,
                         max_iter=options.max_iterations or 200000)
         if options.time_limit_s:
             settings["time_limit"] = options.time_limit_s

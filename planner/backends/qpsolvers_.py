@@ -10,6 +10,9 @@ minimum certifies infeasibility, otherwise the status is ``failed``.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 import time
 import warnings
 
@@ -108,7 +111,7 @@ class QpsolversBackend(Backend):
 
     def _one(self, P, q, G, h, A, b, init, settings):
         prob = self._qp.Problem(P, q, G if G.size else None, h if h.size else None, A, b)
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _quiet_first_highs(self.solver_name):
             warnings.simplefilter("ignore")
             return self._qp.solve_problem(prob, solver=self.solver_name, initvals=init, **settings)
 
@@ -167,6 +170,28 @@ class QpsolversBackend(Backend):
                     st = Status.infeasible if (v is not None and v > 1e-7) else Status.failed
             status.append(st)
         return ForceSolution(out, status, iters, build, solve, self.solver, self.version())
+
+
+_HIGHS_GREETED = False
+
+
+@contextlib.contextmanager
+def _quiet_first_highs(solver: str):
+    """HiGHS writes a copyright banner to the C-level stdout on first use; send it to /dev/null."""
+    global _HIGHS_GREETED
+    if solver != "highs" or _HIGHS_GREETED:
+        yield
+        return
+    _HIGHS_GREETED = True
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def _iterations(solver: str, extras: dict) -> int:

@@ -6,7 +6,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Body, Depends, Request
 
-from planner.compare import compare  # not planner.compare: the submodule shadows it
+from planner import compare
 from planner.models import ComparisonReport, ComparisonRequest
 from service.errors import SOLVE_RESPONSES
 from service.limits import check_backend, check_samples

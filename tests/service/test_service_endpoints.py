@@ -81,9 +81,9 @@ BAD_PLANS = [
     ("zero mass", {"object": {"mass": 0}}, "object.mass", "greater than 0"),
     ("negative mass", {"object": {"mass": -0.43}}, "object.mass", "greater than 0"),
     ("zero radius", {"object": {"shape": {"kind": "circle", "radius": 0}}},
-     "object.shape.circle.radius", "greater than 0"),
+     "object.shape.circle.radius", "greater than or equal to 0.000001"),
     ("negative radius", {"object": {"shape": {"kind": "circle", "radius": -0.1}}},
-     "object.shape.circle.radius", "greater than 0"),
+     "object.shape.circle.radius", "greater than or equal to 0.000001"),
     ("zero inertia", {"object": {"inertia": 0}}, "object.inertia", "greater than 0"),
     ("zero friction", {"friction_coefficient": 0}, "friction_coefficient", "greater than 0"),
     ("negative friction", {"friction_coefficient": -0.5}, "friction_coefficient",
@@ -93,9 +93,10 @@ BAD_PLANS = [
     ("t mismatched", _samples(x=[0.0] * 7), "trajectory.samples.x", "t has 8"),
     ("per-sample force mismatched", {**_samples(), "critical_force": [10.0] * 5},
      "critical_force", "the trajectory has 8"),
-    ("empty wrench list", {"external_wrench": []}, None, "could not be validated"),
-    ("overflowing sample count", {"trajectory": {"kind": "sinusoid", "duration": 1e200, "rate": 1e200}}, None,
-     "too large"),
+    ("empty wrench list", {"external_wrench": []}, "external_wrench", "an empty list"),
+    ("overflowing sample count",
+     {"trajectory": {"kind": "sinusoid", "duration": 1e200, "rate": 1e200}},
+     "trajectory.sinusoid.duration", "more than 10000000 samples"),
     ("wrong type", {"backend_options": {"warm_start": 0}}, "backend_options.warm_start",
      "boolean"),
     ("string number", {"object": {"mass": "0.43"}}, "object.mass", "number"),
@@ -208,7 +209,7 @@ def test_comparison_backends_agree(client):
 
 
 def test_comparison_second_call_still_works(client):
-    """planner.compare is shadowed by its submodule after one call; the service is not."""
+    """Repeated comparisons work (planner.compare was once shadowed by its own submodule)."""
     for _ in range(2):
         r = client.post("/v1/comparisons", json={"allocation": HOLD, "backends": ["closed-form"]})
         assert r.status_code == 200
