@@ -33,6 +33,7 @@ import numpy as np
 from planner.friction_cone import linear_cone_rows, tangent_basis
 from planner.models import Status
 
+STATUS_DTYPE = "<U24"  # fixed-width strings: vectorised comparisons, no Python objects
 FEAS_TOL = 1e-7  # [N] residual accepted as satisfied when checking a solution
 
 
@@ -93,7 +94,7 @@ class ForceSolution:
     """What a backend returns for a :class:`ForceProblem` batch."""
 
     x: np.ndarray  # (N, n), NaN where no solution
-    status: np.ndarray  # (N,) Status values as strings (lists of Status are converted)
+    status: np.ndarray  # (N,) Status values as fixed-width strings (lists of Status are converted)
     iterations: np.ndarray  # (N,)
     build_time_s: float
     solve_time_s: float
@@ -102,8 +103,9 @@ class ForceSolution:
     extras: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        if not (isinstance(self.status, np.ndarray) and self.status.dtype == object):
-            self.status = np.asarray([getattr(s, "value", s) for s in self.status], dtype=object)
+        if not isinstance(self.status, np.ndarray):
+            self.status = np.asarray([getattr(s, "value", s) for s in self.status])
+        self.status = self.status.astype(STATUS_DTYPE, copy=False)
 
     def infeasible(self) -> np.ndarray:
         return np.isin(self.status, [Status.infeasible.value, Status.infeasible_inaccurate.value])
@@ -111,7 +113,25 @@ class ForceSolution:
 
 def det3(M: np.ndarray) -> np.ndarray:
     """Determinants of a stack of 3 x 3 matrices (..., 3, 3), by the triple product."""
-    return np.einsum("...i,...i->...", M[..., 0, :], np.cross(M[..., 1, :], M[..., 2, :]))
+    a, b, c = M[..., 0, 0], M[..., 0, 1], M[..., 0, 2]
+    d, e, f = M[..., 1, 0], M[..., 1, 1], M[..., 1, 2]
+    g, h, i = M[..., 2, 0], M[..., 2, 1], M[..., 2, 2]
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+
+
+def solve3(M: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve a stack of 3 x 3 systems M x = b by the adjugate, shapes (N, 3, 3), (N, 3)."""
+    a, b_, c = M[:, 0, 0], M[:, 0, 1], M[:, 0, 2]
+    d, e, f = M[:, 1, 0], M[:, 1, 1], M[:, 1, 2]
+    g, h, i = M[:, 2, 0], M[:, 2, 1], M[:, 2, 2]
+    A_, B_, C_ = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * A_ + b_ * B_ + c * C_
+    inv = np.stack([
+        np.stack([A_, c * h - b_ * i, b_ * f - c * e], axis=1),
+        np.stack([B_, a * i - c * g, c * d - a * f], axis=1),
+        np.stack([C_, b_ * g - a * h, a * e - b_ * d], axis=1),
+    ], axis=1) / det[:, None, None]
+    return np.einsum("nij,nj->ni", inv, b)
 
 
 def cross_matrix(r: np.ndarray) -> np.ndarray:
@@ -171,28 +191,31 @@ def build_problem(
     b = np.concatenate([np.asarray(force, float), np.asarray(moment, float).reshape(N, -1)], axis=1)
     A, b, bad = _reduce_equalities(A, b)
 
-    rows, labels = [], []
-    rhs = []
     use_soc = d == 3 and cone == "exact"
+    unilateral = min_normal_force > 0 or d == 3
+    if critical_force is not None and l != 2:
+        raise ValueError("critical_force needs exactly two contacts")
     if not use_soc:
         cone_rows, names = linear_cone_rows(nrm, mu, facets)  # (N, l, r, d)
+    else:
+        cone_rows, names = np.zeros((N, l, 0, d)), []
+    r = len(names)
+    p = l * r + (l if unilateral else 0) + (2 if critical_force is not None else 0)
+    G = np.zeros((N, p, n_var))
+    h = np.zeros((N, p))
+    labels: list[tuple[int | None, str]] = []
+    row = 0
+    for k in range(l):  # Eq. (16): friction edges / facets of contact k
+        G[:, row:row + r, k * d:(k + 1) * d] = cone_rows[:, k]
+        labels += [(k, name) for name in names]
+        row += r
+    if unilateral:  # Eq. (15) with a margin: -n_k . f_k <= -f_min
         for k in range(l):
-            for j, name in enumerate(names):
-                row = np.zeros((N, n_var))
-                row[:, k * d:(k + 1) * d] = cone_rows[:, k, j]
-                rows.append(row)
-                rhs.append(np.zeros(N))
-                labels.append((k, name))
-    if min_normal_force > 0 or use_soc or d == 3:
-        for k in range(l):
-            row = np.zeros((N, n_var))
-            row[:, k * d:(k + 1) * d] = -nrm[:, k]
-            rows.append(row)
-            rhs.append(np.full(N, -float(min_normal_force)))
+            G[:, row, k * d:(k + 1) * d] = -nrm[:, k]
+            h[:, row] = -float(min_normal_force)
             labels.append((k, "unilateral (15)"))
+            row += 1
     if critical_force is not None:
-        if l != 2:
-            raise ValueError("critical_force needs exactly two contacts")
         e12 = points[:, 1] - points[:, 0]
         dist = np.linalg.norm(e12, axis=1, keepdims=True)
         if not np.all(np.isfinite(dist) & (dist > 1e-12)):
@@ -201,15 +224,11 @@ def build_problem(
             raise ProblemError("contacts", "the two contacts coincide, so e12 is undefined")
         e12 = e12 / dist
         fcc = np.broadcast_to(np.asarray(critical_force, dtype=float), (N,))
-        r1 = np.zeros((N, n_var))
-        r1[:, :d] = -e12  # f_1 . e12 >= f_cc^d, Eq. (33)
-        r2 = np.zeros((N, n_var))
-        r2[:, d:] = e12  # -f_2 . e12 >= f_cc^d, Eq. (34) with the sign of Eq. (19)
-        rows += [r1, r2]
-        rhs += [-fcc, -fcc]
-        labels += [(0, "critical force f1.e12 >= f_cc (33)"), (1, "critical force -f2.e12 >= f_cc (34)")]
-    G = np.stack(rows, axis=1) if rows else np.zeros((N, 0, n_var))
-    h = np.stack(rhs, axis=1) if rhs else np.zeros((N, 0))
+        G[:, row, :d] = -e12  # f_1 . e12 >= f_cc^d, Eq. (33)
+        G[:, row + 1, d:] = e12  # -f_2 . e12 >= f_cc^d, Eq. (34) with the sign of Eq. (19)
+        h[:, row] = h[:, row + 1] = -fcc
+        labels += [(0, "critical force f1.e12 >= f_cc (33)"),
+                   (1, "critical force -f2.e12 >= f_cc (34)")]
     if use_soc:
         T = tangent_basis(nrm)  # (N, l, 2, 3)
         C = np.zeros((N, l, 2, n_var))
@@ -235,11 +254,10 @@ def _reduce_equalities(A, b, tol=1e-10):
     inconsistent, the residual of the best least-squares fit (else None).
     """
     gram = A @ A.transpose(0, 2, 1)
-    # Cheap screen: a well-conditioned Gram matrix means full row rank (the usual case).
-    scale = np.einsum("nii->n", gram) / A.shape[1]
-    g = gram / scale[:, None, None]
-    det = det3(g) if g.shape[1] == 3 else np.linalg.det(g)
-    if np.all(det > 1e-12):
+    # Cheap screen: det(G) / prod(diag G) lies in [0, 1] (Hadamard) and is far from 0
+    # for a full-row-rank A (the usual case).
+    det = det3(gram) if gram.shape[1] == 3 else np.linalg.det(gram)
+    if np.all(det > 1e-12 * np.prod(np.diagonal(gram, axis1=1, axis2=2), axis=1)):
         return A, b, None
     U, S, Vt = np.linalg.svd(A, full_matrices=False)
     rank = (S > tol * S[:, :1]).sum(axis=1)

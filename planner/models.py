@@ -375,7 +375,7 @@ class SampleStatus(str, Enum):
 
 
 def _validate_statuses(value):
-    return np.asarray([SampleStatus(v).value for v in value], dtype=object)
+    return np.asarray([SampleStatus(v).value for v in value], dtype="<U24")
 
 
 SampleStatusColumn = Annotated[
@@ -561,11 +561,11 @@ def dump_plan_json(plan: Plan) -> bytes:
     doc = {}
     for name, info in Plan.model_fields.items():
         value = getattr(plan, name)
-        if isinstance(value, np.ndarray) and value.dtype != object:
+        if isinstance(value, np.ndarray) and value.dtype.kind not in "OU":
             doc[name] = value
         elif isinstance(value, BaseModel):
             doc[name] = value.model_dump(mode="json")
-        elif isinstance(value, np.ndarray) and value.dtype == object:
+        elif isinstance(value, np.ndarray) and value.dtype.kind in "OU":
             doc[name] = value.tolist()
         elif isinstance(value, Enum):
             doc[name] = value.value

@@ -135,7 +135,7 @@ def assemble(ctx: PlanContext, sol, name: str) -> Plan:
         [SampleStatus.infeasible.value, SampleStatus.solver_failed.value,
          SampleStatus.critical_force_raised.value, SampleStatus.no_exact_solution.value],
         SampleStatus.ok.value,
-    ).astype(object)
+    )
 
     diagnosis = None
     bad = np.flatnonzero(infeasible)
@@ -149,8 +149,7 @@ def assemble(ctx: PlanContext, sol, name: str) -> Plan:
             })
     bal, viol = residuals(problem, xs)
     ok = found
-    names, num = np.unique(sol.status.astype(str), return_counts=True)
-    counts = {str(k): int(v) for k, v in zip(names, num)}
+    counts = {s.value: int(c) for s in Status if (c := np.count_nonzero(sol.status == s.value))}
     info = SolverInfo(
         backend=name, solver=sol.solver, solver_version=sol.solver_version,
         build_time_s=sol.build_time_s, solve_time_s=sol.solve_time_s,

@@ -80,7 +80,7 @@ def accuracy_status(problem: ForceProblem, x: np.ndarray, tol: float) -> np.ndar
     bal, viol = residuals(problem, np.nan_to_num(x))
     scale = 1.0 + np.abs(problem.b).max(axis=1) + np.abs(problem.h).max(axis=1, initial=0.0)
     ok = np.all(np.isfinite(x), axis=1) & (bal <= 1e3 * tol * scale) & (viol <= 1e3 * tol * scale)
-    return np.where(ok, Status.optimal.value, Status.inaccurate.value).astype(object)
+    return np.where(ok, Status.optimal.value, Status.inaccurate.value)
 
 
 class Timer:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.allocation import ForceProblem, ForceSolution, det3
+from planner.allocation import ForceProblem, ForceSolution, det3, solve3
 from planner.backends.base import Backend, Capabilities, Timer
 from planner.errors import ProblemError
 from planner.models import Status
@@ -45,11 +45,15 @@ class ClosedForm(Backend):
             A = problem.A
             # Null vector by cofactors: N_j = (-1)^j det(A without column j).
             det = det3 if m == 3 else np.linalg.det
-            null = np.stack([(-1) ** j * det(np.delete(A, j, axis=2)) for j in range(n)], axis=1)
-            null /= np.linalg.norm(null, axis=1, keepdims=True)
-            # Minimum-norm particular solution f_m = A^T (A A^T)^-1 b.
+            cols = [[k for k in range(n) if k != j] for j in range(n)]
+            minors = np.stack([det(A[:, :, c]) for c in cols], axis=1)
+            null = minors * (-1.0) ** np.arange(n)
+            norm = np.linalg.norm(null, axis=1, keepdims=True)
+            null /= norm
+            # Minimum-norm particular solution f_m = A^T (A A^T)^-1 b (Section 3.1, [19]).
             gram = A @ A.transpose(0, 2, 1)
-            f_m = (A.transpose(0, 2, 1) @ np.linalg.solve(gram, problem.b[..., None]))[..., 0]
+            y = solve3(gram, problem.b) if m == 3 else np.linalg.solve(gram, problem.b[..., None])[..., 0]
+            f_m = np.einsum("nik,ni->nk", A, y)
             a = np.einsum("npk,nk->np", problem.G, null)
             c = problem.h - np.einsum("npk,nk->np", problem.G, f_m)
             eps = 1e-14
