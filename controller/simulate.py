@@ -48,21 +48,12 @@ from controller.control import (
 from controller.plan_source import InProcessPlanSource, plan_arrays
 from controller.plant import Plant
 from controller.task_space import TaskSpaceModel
+from planner.paper import paper_request
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 BRANCHES = (-1, 1)  # elbow branches: links clear the ball (see tests, metrics)
 
-PAPER_REQUEST: dict[str, Any] = {
-    "object": {"shape": {"kind": "circle", "radius": 0.11}, "mass": 0.43,
-               "inertia": 2.0 / 3.0 * 0.43 * 0.11**2},
-    "friction_coefficient": 0.5,
-    "critical_force": 10.0,
-    "trajectory": {"kind": "sinusoid", "x_init": 0.0, "y": 0.3, "phi": 0.0, "amplitude": 0.2,
-                   "period": 4.0, "duration": 8.0, "rate": 1000.0},
-    "gravity": [0.0, -9.81],
-    "external_wrench": [0.0, 0.0, 0.0],
-    "backend": "closed-form",
-}
+PAPER_REQUEST: dict[str, Any] = paper_request()  # examples/paper.json, Section 5.1
 
 #: Initial squeeze f_cc(0) of the paper scenario, as a fraction of the ball's weight W.
 #: The issue suggests W/2. At the plan's initial palm angles (which already lean

@@ -2,17 +2,9 @@
 
 from __future__ import annotations
 
-PAPER_PLAN = {
-    "object": {"shape": {"kind": "circle", "radius": 0.11}, "mass": 0.43,
-               "inertia": 0.0034686666666666667},
-    "friction_coefficient": 0.5,
-    "critical_force": 10.0,
-    "trajectory": {"kind": "sinusoid", "x_init": 0.0, "y": 0.3, "phi": 0.0, "amplitude": 0.2,
-                   "period": 4.0, "duration": 8.0, "rate": 1000.0},
-    "gravity": [0.0, -9.81],
-    "external_wrench": [0.0, 0.0, 0.0],
-    "backend": "closed-form",
-}
+from planner.paper import paper_request
+
+PAPER_PLAN = paper_request()
 
 SHORT_PLAN = {
     **PAPER_PLAN,

@@ -117,3 +117,9 @@ def test_infeasible_plan_is_an_answer_with_a_diagnosis():
     for name in ("f1", "f2", "phi1", "friction_angle1", "f_cc"):
         assert np.all(np.isfinite(p.array(name)))
     json.loads(dump_plan_json(p))  # serialisable, no NaN
+
+
+def test_examples_paper_json_is_the_papers_request(paper_request):
+    from planner.paper import paper_request as canonical
+
+    assert paper_request == canonical()
