@@ -421,13 +421,31 @@ def compute_metrics(traj, plant: Plant, true: System, est: System, sc: Scenario,
 # ----------------------------------------------------------------------------- output
 
 
+def _json_safe(value):
+    """Metrics as strict JSON: a non-finite number (e.g. ``settle_time_s`` of a run whose
+    errors never stay below 0.1 mm, or a time constant never reached) becomes null."""
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if np.isfinite(value) else None
+    if isinstance(value, np.ndarray):
+        return _json_safe(value.tolist())
+    return value
+
+
 def write_outputs(result: Result, outdir: Path) -> list[Path]:
     """metrics.json, trajectory.npz + trajectory.csv, and the figures; returns the paths."""
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     paths = []
     m = outdir / "metrics.json"
-    m.write_text(json.dumps(result.metrics, indent=2, default=float) + "\n")
+    m.write_text(json.dumps(_json_safe(result.metrics), indent=2, allow_nan=False) + "\n")
     paths.append(m)
     npz = outdir / "trajectory.npz"
     np.savez_compressed(npz, **result.traj)

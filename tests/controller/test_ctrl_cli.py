@@ -8,9 +8,9 @@ import json
 import httpx
 import numpy as np
 import pytest
-from ctrl_helpers import ClosedFormPlanSource
 
 import controller.plan_source as ps
+import planner
 from controller.cli import register
 
 
@@ -28,13 +28,14 @@ def test_register_adds_simulate_with_its_options():
     assert _parser().parse_args(["simulate", "-o", "x", "--feedforward"]).feedforward is True
 
 
-def test_simulate_writes_metrics_trajectory_and_figures(tmp_path, monkeypatch):
-    monkeypatch.setattr(ps.InProcessPlanSource, "get_plan",
-                        lambda self, req: ClosedFormPlanSource().get_plan(req))
+def test_simulate_writes_metrics_trajectory_and_figures(tmp_path):
     args = _parser().parse_args(["simulate", "--duration", "0.2", "--no-progress",
                                  "-o", str(tmp_path)])
     assert args.func(args) == 0
-    m = json.loads((tmp_path / "metrics.json").read_text())
+    def no_nan(name):
+        raise AssertionError(f"metrics.json holds {name}: not strict JSON")
+
+    m = json.loads((tmp_path / "metrics.json").read_text(), parse_constant=no_nan)
     for key in ("max_abs_error_x_m", "max_abs_error_y_m", "max_abs_error_after_1s_x_m",
                 "max_abs_error_after_1s_y_m", "settle_time_s", "f_cc_time_constant_s",
                 "max_friction_angle_after_1s_rad", "max_phi_error_after_1s_rad",
@@ -67,12 +68,10 @@ def test_http_plan_source_posts_the_request_and_parses_a_plan():
 
 
 def test_plan_arrays_accepts_dicts():
-    plan = ClosedFormPlanSource().get_plan(
-        {"object": {"shape": {"radius": 0.11}, "mass": 0.43}, "critical_force": 10.0,
-         "trajectory": {"x_init": 0.0, "y": 0.3, "phi": 0.0, "amplitude": 0.2, "period": 4.0,
-                        "duration": 0.1, "rate": 1000.0}})
-    a = ps.plan_arrays(plan)
-    assert a["pose"].shape == (101, 3) and np.all(np.isfinite(a["phi1"]))
+    plan = planner.plan(_short_request())
+    a = ps.plan_arrays(plan.model_dump(mode="json"))
+    assert a["pose"].shape == (301, 3) and np.all(np.isfinite(a["phi1"]))
+    np.testing.assert_array_equal(a["phi1"], plan.array("phi1"))
 
 
 def _short_request():
@@ -83,20 +82,8 @@ def _short_request():
     return req
 
 
-def _real_plan_or_skip(req):
-    planner = pytest.importorskip("planner")
-    try:
-        return planner.plan(req)
-    except Exception as exc:  # the planner is developed in parallel
-        pytest.skip(f"planner.plan unavailable: {exc}")
-
-
-def test_in_process_planner_matches_closed_form_and_drives_a_run():
+def test_in_process_planner_drives_a_run():
     req = _short_request()
-    plan = _real_plan_or_skip(req)
-    a, b = ps.plan_arrays(plan), ps.plan_arrays(ClosedFormPlanSource().get_plan(req))
-    np.testing.assert_allclose(a["phi1"], b["phi1"], atol=1e-6)
-    np.testing.assert_allclose(a["phi2"], b["phi2"], atol=1e-6)
     from dataclasses import replace
 
     from controller.simulate import preset, run
@@ -108,7 +95,7 @@ def test_in_process_planner_matches_closed_form_and_drives_a_run():
 
 def test_http_plan_source_parses_a_real_plan():
     req = _short_request()
-    plan = _real_plan_or_skip(req)
+    plan = planner.plan(req)
     body = plan.model_dump(mode="json")
     client = httpx.Client(transport=httpx.MockTransport(
         lambda request: httpx.Response(200, json=body)))

@@ -6,11 +6,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from ctrl_helpers import ClosedFormPlanSource
 
+from controller.plan_source import InProcessPlanSource
 from controller.simulate import preset, run
 
-SRC = ClosedFormPlanSource()
+SRC = InProcessPlanSource()  # the real planner
 
 
 @pytest.fixture(scope="module")

@@ -6,11 +6,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from ctrl_helpers import ClosedFormPlanSource
 
+from controller.plan_source import InProcessPlanSource
 from controller.simulate import eq45_check, estimated_system, preset, run, true_system
 
-SRC = ClosedFormPlanSource()
+SRC = InProcessPlanSource()  # the real planner
 
 
 @pytest.fixture(scope="module")
