@@ -155,6 +155,21 @@ def f1_e12_desired(f_cc_d: float, mass: float, accel_d: np.ndarray, gravity: np.
     return f_cc_d + 0.5 * abs(s) + 0.5 * s  # Eq. (38)
 
 
+def f1_e12_desired_rate(f_cc_d_dot: float, mass: float, accel_d: np.ndarray,
+                        jerk_d: np.ndarray, gravity: np.ndarray, e12: np.ndarray,
+                        e12_dot: np.ndarray) -> float:
+    """Time derivative of Eq. (38) along the desired motion [N/s], fed forward with y2_d.
+
+    With s = m (r_ddot - g).e12: ds/dt = m r_dddot.e12 + m (r_ddot - g).e12_dot, and
+    d/dt (|s| + s) / 2 = ds/dt where s > 0, else 0 (Eq. (38) has a kink at s = 0, where
+    the critical contact changes; the one-sided rate is used there).
+    """
+    fr = mass * (np.asarray(accel_d) - np.asarray(gravity))
+    s = float(fr @ e12)
+    ds = float(mass * np.asarray(jerk_d) @ e12 + fr @ e12_dot)
+    return f_cc_d_dot + (ds if s > 0 else 0.0)
+
+
 def critical_force(f1: np.ndarray, f2: np.ndarray, e12: np.ndarray) -> float:
     """Eq. (20) (= Eq. (19)) [N]."""
     a, b = float(e12 @ f1), float(e12 @ f2)

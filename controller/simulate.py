@@ -44,6 +44,7 @@ from controller.control import (
     Reference,
     critical_force,
     f1_e12_desired,
+    f1_e12_desired_rate,
 )
 from controller.plan_source import InProcessPlanSource, plan_arrays
 from controller.plant import Plant
@@ -180,21 +181,24 @@ class PlanReference:
         self.t = arrays["t"]
         n = len(self.t)
 
-        def col(k, shape):
-            return arrays[k] if k in arrays else np.zeros(shape)
-
-        pose = arrays["pose"]
-        self.zeta = np.column_stack([pose, arrays["phi1"], arrays["phi2"]])
-        dt = np.gradient(self.t)
-        phd = [col("phi1_dot", n), col("phi2_dot", n)]
-        phdd = [col("phi1_ddot", n), col("phi2_ddot", n)]
-        self.zeta_dot = np.column_stack([col("pose_dot", (n, 3)), *phd])
-        self.zeta_ddot = np.column_stack([col("pose_ddot", (n, 3)), *phdd])
-        phddd = [np.gradient(p, self.t) for p in phdd]  # the plan stops at the 2nd derivative
-        self.zeta_dddot = np.column_stack([col("pose_dddot", (n, 3)), *phddd])
-        self.f_cc_d = col("f_cc_desired", n) if "f_cc_desired" in arrays else np.full(n, 10.0)
-        self.f_cc_d_dot = np.gradient(self.f_cc_d, self.t)
-        del dt
+        a = arrays
+        self.zeta = np.column_stack([a["pose"], a["phi1"], a["phi2"]])
+        self.zeta_dot = np.column_stack([a["pose_dot"], a["phi1_dot"], a["phi2_dot"]])
+        self.zeta_ddot = np.column_stack([a["pose_ddot"], a["phi1_ddot"], a["phi2_ddot"]])
+        # the plan stops at the second derivative of phi: its third by differencing
+        phddd = [np.gradient(a[k], self.t) for k in ("phi1_ddot", "phi2_ddot")]
+        self.zeta_dddot = np.column_stack([a["pose_dddot"], *phddd])
+        self.f_cc_d = a["f_cc_desired"]
+        self.f_cc_d_dot = np.gradient(self.f_cc_d, self.t) if n > 1 else np.zeros(n)
+        # planned e12 and its rate, for the rate of the force set-point of Eq. (38)
+        n1 = np.column_stack([np.cos(a["phi1"]), np.sin(a["phi1"])])
+        n2 = np.column_stack([np.cos(a["phi2"]), np.sin(a["phi2"])])
+        d = n1 - n2  # e12 of a circle is along n_1 - n_2 (P_i = r_O - R n_i)
+        d_dot = (a["phi1_dot"][:, None] * np.column_stack([-n1[:, 1], n1[:, 0]])
+                 - a["phi2_dot"][:, None] * np.column_stack([-n2[:, 1], n2[:, 0]]))
+        dn = np.linalg.norm(d, axis=1)[:, None]
+        self.e12 = d / dn
+        self.e12_dot = (d_dot - np.einsum("ij,ij->i", self.e12, d_dot)[:, None] * self.e12) / dn
 
     def index(self, t: float) -> int:
         return int(min(max(np.searchsorted(self.t, t - 1e-9), 0), len(self.t) - 1))
@@ -275,8 +279,13 @@ def run(sc: Scenario, plan_source=None, progress: bool = True) -> Result:
         # force set-point, Eq. (38), on the controller's e12 estimate and mass estimate
         e12_m = _e12(zeta_m, R)
         y2_d = f1_e12_desired(ref.f_cc_d[i], est.ball.mass, ref.zeta_ddot[i, :2], g, e12_m)
+        y2_d_dot = f1_e12_desired_rate(ref.f_cc_d_dot[i], est.ball.mass, ref.zeta_ddot[i, :2],
+                                       ref.zeta_dddot[i, :2], g, ref.e12[i],
+                                       # e12 turns with the planned palm rates: fed forward
+                                       # only with them (off reproduces the paper's loop)
+                                       ref.e12_dot[i] if sc.feedforward_phi else 0.0 * g)
         r = Reference(ref.zeta[i], ref.zeta_dot[i], ref.zeta_ddot[i], ref.zeta_dddot[i], y2_d,
-                      ref.f_cc_d_dot[i])
+                      y2_d_dot)
         y2_meas = None
         if sc.force_from_sensor:  # robot 1's wrist sensor, latest sample (one period old)
             if cs_last is None:

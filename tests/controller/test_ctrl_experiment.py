@@ -43,3 +43,15 @@ def test_experiment_is_reproducible_by_seed():
     c = run(replace(sc, seed=6), SRC, progress=False).traj
     np.testing.assert_array_equal(a["q"], b["q"])
     assert not np.array_equal(a["q"], c["q"])
+
+
+def test_experiment_with_position_integral_meets_the_papers_bounds():
+    """The paper's loop has no integral action, so 10-20 % parameter errors leave a steady
+    error of about 0.03 x the acceleration error (k2 / k0): over the issue's +/- 1 cm and
+    +/- 5 deg (reported, not hidden). With the optional integral term (not in the paper)
+    the Figures 11-13 bounds hold."""
+    m = run(replace(preset("experiment"), duration=3.0, position_integral=True), SRC,
+            progress=False).metrics
+    assert m["max_abs_error_after_1s_x_m"] < 0.01 and m["max_abs_error_after_1s_y_m"] < 0.01
+    assert m["max_friction_angle1_after_1s_rad"] < np.radians(5.0)
+    assert m["slip_events"] == 0 and m["separation_events"] == 0
