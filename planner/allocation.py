@@ -119,6 +119,17 @@ def det3(M: np.ndarray) -> np.ndarray:
     return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
 
 
+def gram(A: np.ndarray) -> np.ndarray:
+    """A A^T for a stack of small matrices (N, m, n), entry by entry (faster than batched
+    matmul for m, n <= 6)."""
+    m = A.shape[1]
+    G = np.empty((A.shape[0], m, m))
+    for i in range(m):
+        for j in range(i, m):
+            G[:, i, j] = G[:, j, i] = np.einsum("nk,nk->n", A[:, i], A[:, j])
+    return G
+
+
 def solve3(M: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Solve a stack of 3 x 3 systems M x = b by the adjugate, shapes (N, 3, 3), (N, 3)."""
     a, b_, c = M[:, 0, 0], M[:, 0, 1], M[:, 0, 2]
@@ -181,13 +192,12 @@ def build_problem(
     ref = np.zeros((N, d)) if reference is None else np.asarray(reference, dtype=float)
     n_var = l * d
     # Equalities, Eqs. (29)-(30).
-    eye = np.broadcast_to(np.eye(d), (N, l, d, d))
     moment_rows = cross_matrix(points - ref[:, None, :])  # (N, l, 1|3, d)
-    A = np.concatenate(
-        [eye.transpose(0, 2, 1, 3).reshape(N, d, n_var),
-         moment_rows.transpose(0, 2, 1, 3).reshape(N, moment_rows.shape[2], n_var)],
-        axis=1,
-    )
+    n_mom = moment_rows.shape[2]
+    A = np.zeros((N, d + n_mom, n_var))
+    for k in range(l):
+        A[:, np.arange(d), k * d + np.arange(d)] = 1.0  # sum_k f_k = f_r, Eq. (29)
+        A[:, d:, k * d:(k + 1) * d] = moment_rows[:, k]  # sum_k r_k x f_k = m_r, Eq. (30)
     b = np.concatenate([np.asarray(force, float), np.asarray(moment, float).reshape(N, -1)], axis=1)
     A, b, bad = _reduce_equalities(A, b)
 
@@ -253,11 +263,11 @@ def _reduce_equalities(A, b, tol=1e-10):
     Returns the reduced A, b (same rank r for the batch) and, where A x = b is
     inconsistent, the residual of the best least-squares fit (else None).
     """
-    gram = A @ A.transpose(0, 2, 1)
+    gram_ = gram(A)
     # Cheap screen: det(G) / prod(diag G) lies in [0, 1] (Hadamard) and is far from 0
     # for a full-row-rank A (the usual case).
-    det = det3(gram) if gram.shape[1] == 3 else np.linalg.det(gram)
-    if np.all(det > 1e-12 * np.prod(np.diagonal(gram, axis1=1, axis2=2), axis=1)):
+    det = det3(gram_) if gram_.shape[1] == 3 else np.linalg.det(gram_)
+    if np.all(det > 1e-12 * np.prod(np.diagonal(gram_, axis1=1, axis2=2), axis=1)):
         return A, b, None
     U, S, Vt = np.linalg.svd(A, full_matrices=False)
     rank = (S > tol * S[:, :1]).sum(axis=1)

@@ -145,6 +145,8 @@ def contact_geometry(shape: SupportShape, phi, phi_o):
     """Inward normal n, contact offset rho = P - r_O and d rho / d phi, for palm angle phi."""
     psi = phi - phi_o + np.pi
     n = unit(phi)
+    if isinstance(shape, Circle):  # rho = -R n, whatever the orientation (the same formula)
+        return n, -shape.radius * n, -shape.radius * perp(n), psi
     rho = rotate(shape.boundary(psi), phi_o)
     drho = rotate(shape.boundary_dpsi(psi), phi_o)
     return n, rho, drho, psi

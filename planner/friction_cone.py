@@ -47,8 +47,10 @@ def linear_cone_rows(n: np.ndarray, mu: np.ndarray, facets: int):
     T = tangent_basis(n)
     mu = np.asarray(mu, dtype=float)[..., None, None]
     if d == 2:
-        t = T[..., 0, :][..., None, :]
-        rows = np.concatenate([t, -t], axis=-2) - mu * n[..., None, :]  # Eq. (16), both edges
+        t = T[..., 0, :]
+        rows = np.empty(n.shape[:-1] + (2, 2))
+        rows[..., 0, :] = t - mu[..., 0] * n  # Eq. (16), both edges
+        rows[..., 1, :] = -t - mu[..., 0] * n
         return rows, ["friction edge + (16)", "friction edge - (16)"]
     ang = 2 * np.pi * (np.arange(facets) + 0.5) / facets
     m = np.stack([np.cos(ang), np.sin(ang)], axis=-1)  # (k, 2)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.allocation import ForceProblem, ForceSolution, det3, solve3
+from planner.allocation import ForceProblem, ForceSolution, det3, gram, solve3
 from planner.backends.base import Backend, Capabilities, Timer
 from planner.errors import ProblemError
 from planner.models import Status
@@ -51,8 +51,8 @@ class ClosedForm(Backend):
             norm = np.linalg.norm(null, axis=1, keepdims=True)
             null /= norm
             # Minimum-norm particular solution f_m = A^T (A A^T)^-1 b (Section 3.1, [19]).
-            gram = A @ A.transpose(0, 2, 1)
-            y = solve3(gram, problem.b) if m == 3 else np.linalg.solve(gram, problem.b[..., None])[..., 0]
+            AAt = gram(A)
+            y = solve3(AAt, problem.b) if m == 3 else np.linalg.solve(AAt, problem.b[..., None])[..., 0]
             f_m = np.einsum("nik,ni->nk", A, y)
             a = np.einsum("npk,nk->np", problem.G, null)
             c = problem.h - np.einsum("npk,nk->np", problem.G, f_m)
