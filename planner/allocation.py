@@ -60,6 +60,7 @@ class ForceProblem:
     cone: str  # "linear-exact" (2D), "soc" (3D exact), "pyramid" (3D, k facets)
     facets: int | None = None
     infeasible_equalities: np.ndarray | None = None  # (N,) residual of an inconsistent A x = b
+    degenerate: np.ndarray | None = None  # (N,) bool: balance rows lost rank (coincident contacts)
 
     @property
     def size(self) -> int:
@@ -79,6 +80,7 @@ class ForceProblem:
             self.A[s], self.b[s], self.G[s], self.h[s], self.C[s], self.c[s],
             self.row_labels, self.soc_labels, self.dim, self.contacts, self.cone, self.facets,
             None if self.infeasible_equalities is None else self.infeasible_equalities[s],
+            None if self.degenerate is None else self.degenerate[s],
         )
 
     def subset(self, idx: np.ndarray) -> "ForceProblem":
@@ -86,6 +88,7 @@ class ForceProblem:
             self.A[idx], self.b[idx], self.G[idx], self.h[idx], self.C[idx], self.c[idx],
             self.row_labels, self.soc_labels, self.dim, self.contacts, self.cone, self.facets,
             None if self.infeasible_equalities is None else self.infeasible_equalities[idx],
+            None if self.degenerate is None else self.degenerate[idx],
         )
 
 
@@ -137,12 +140,13 @@ def solve3(M: np.ndarray, b: np.ndarray) -> np.ndarray:
     g, h, i = M[:, 2, 0], M[:, 2, 1], M[:, 2, 2]
     A_, B_, C_ = e * i - f * h, f * g - d * i, d * h - e * g
     det = a * A_ + b_ * B_ + c * C_
-    inv = np.stack([
-        np.stack([A_, c * h - b_ * i, b_ * f - c * e], axis=1),
-        np.stack([B_, a * i - c * g, c * d - a * f], axis=1),
-        np.stack([C_, b_ * g - a * h, a * e - b_ * d], axis=1),
-    ], axis=1) / det[:, None, None]
-    return np.einsum("nij,nj->ni", inv, b)
+    with np.errstate(divide="ignore", invalid="ignore"):  # singular: non-finite, caught later
+        inv = np.stack([
+            np.stack([A_, c * h - b_ * i, b_ * f - c * e], axis=1),
+            np.stack([B_, a * i - c * g, c * d - a * f], axis=1),
+            np.stack([C_, b_ * g - a * h, a * e - b_ * d], axis=1),
+        ], axis=1) / det[:, None, None]
+        return np.einsum("nij,nj->ni", inv, b)
 
 
 def cross_matrix(r: np.ndarray) -> np.ndarray:
@@ -199,7 +203,7 @@ def build_problem(
         A[:, np.arange(d), k * d + np.arange(d)] = 1.0  # sum_k f_k = f_r, Eq. (29)
         A[:, d:, k * d:(k + 1) * d] = moment_rows[:, k]  # sum_k r_k x f_k = m_r, Eq. (30)
     b = np.concatenate([np.asarray(force, float), np.asarray(moment, float).reshape(N, -1)], axis=1)
-    A, b, bad = _reduce_equalities(A, b)
+    A, b, bad, degenerate = _reduce_equalities(A, b)
 
     use_soc = d == 3 and cone == "exact"
     unilateral = min_normal_force > 0 or d == 3
@@ -253,32 +257,48 @@ def build_problem(
         c = np.zeros((N, 0, n_var))
         soc_labels = []
         kind = "linear-exact" if d == 2 else "pyramid"
+    if degenerate is not None:
+        # A trivially feasible placeholder (x = 0) keeps the batch's shape; the sample is
+        # reported infeasible with its own diagnosis and its answer discarded.
+        A[degenerate] = np.eye(A.shape[1], n_var)
+        b[degenerate] = 0.0
+        G[degenerate] = 0.0
+        h[degenerate] = 1.0
+        C[degenerate] = 0.0
+        c[degenerate] = 0.0
     return ForceProblem(A, b, G, h, C, c, labels, soc_labels, d, l, kind,
-                        facets if kind == "pyramid" else None, bad)
+                        facets if kind == "pyramid" else None, bad, degenerate)
 
 
 def _reduce_equalities(A, b, tol=1e-10):
     """Drop dependent balance rows (two contacts in 3D cannot make a moment about e12).
 
-    Returns the reduced A, b (same rank r for the batch) and, where A x = b is
-    inconsistent, the residual of the best least-squares fit (else None).
+    The structural rank r is the largest rank in the batch (3 for planar pairs, 5 for
+    spatial pairs, 6 for three or more spatial contacts); every sample is projected on
+    its own r leading left singular vectors. A sample whose own rank is below r (its
+    contacts coincide, Figure 5(b)) is *degenerate*: it is flagged, never allowed to
+    change the equations of the others. Returns A, b, the residual of inconsistent
+    samples (or None) and the degenerate mask (or None).
     """
     gram_ = gram(A)
     # Cheap screen: det(G) / prod(diag G) lies in [0, 1] (Hadamard) and is far from 0
     # for a full-row-rank A (the usual case).
     det = det3(gram_) if gram_.shape[1] == 3 else np.linalg.det(gram_)
     if np.all(det > 1e-12 * np.prod(np.diagonal(gram_, axis1=1, axis2=2), axis=1)):
-        return A, b, None
+        return A, b, None, None
     U, S, Vt = np.linalg.svd(A, full_matrices=False)
     rank = (S > tol * S[:, :1]).sum(axis=1)
-    r = int(rank.min())
-    if r == A.shape[1]:
-        return A, b, None
+    r = int(rank.max())
+    degenerate = rank < r
     Ur = U[:, :, :r]
     proj = np.einsum("nmr,nm->nr", Ur, b)
     resid = np.linalg.norm(b - np.einsum("nmr,nr->nm", Ur, proj), axis=1)
+    inconsistent = np.where(resid > 1e-9 * (1 + np.linalg.norm(b, axis=1)), resid, 0.0)
+    inconsistent[degenerate] = 0.0
+    if r == A.shape[1]:
+        return A, b, None, degenerate if degenerate.any() else None
     A_red = np.einsum("nmr,nmk->nrk", Ur, A)
-    return A_red, proj, np.where(resid > 1e-9 * (1 + np.linalg.norm(b, axis=1)), resid, 0.0)
+    return A_red, proj, inconsistent, degenerate if degenerate.any() else None
 
 
 # ----------------------------------------------------------------------------- checks
@@ -311,6 +331,14 @@ def diagnose(problem: ForceProblem, i: int = 0):
 
     from planner.models import Diagnosis
 
+    if problem.degenerate is not None and problem.degenerate[i]:
+        return Diagnosis(
+            contact=None, constraint="wrench balance (29)-(30)", violation=0.0,
+            message=(
+                "degenerate contact geometry: the balance equations lose rank here (the "
+                "contacts coincide, as in Figure 5(b)), so no force allocation is defined"
+            ),
+        )
     if problem.infeasible_equalities is not None and problem.infeasible_equalities[i] > 0:
         v = float(problem.infeasible_equalities[i])
         return Diagnosis(

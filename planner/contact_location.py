@@ -36,7 +36,7 @@ from scipy.optimize import minimize
 
 from planner.shapes import Circle, SupportShape
 
-NEWTON_TOL = 1e-12  # residual [N]
+NEWTON_TOL = 1e-13  # residual relative to the load scale [-]
 NEWTON_MAX_ITER = 50
 
 
@@ -81,6 +81,24 @@ class ContactPlan:
     force1: np.ndarray  # |f_1| along n_1 [N] (nan where no exact solution)
     force2: np.ndarray
     exact: np.ndarray  # bool: Eqs. (31)-(34) hold at the sample
+    singular: np.ndarray | None = None  # bool: f_r vanishes or reverses (see singular_resultant)
+
+
+def singular_resultant(f_r: np.ndarray, f_cc: np.ndarray) -> np.ndarray:
+    """Samples where the rule "e12 perpendicular to f_r" (Figure 6) breaks down.
+
+    Where f_r vanishes (|f_r| < 1e-9 (1 N + f_cc^d)) or turns by more than 45 degrees
+    between neighbouring samples (it passes through zero, e.g. weightless oscillation),
+    the planned contacts jump: such samples are flagged, not passed off as ok.
+    """
+    norm = np.linalg.norm(f_r, axis=1)
+    out = norm < 1e-9 * (1.0 + f_cc)
+    if len(f_r) > 1:
+        cos = np.einsum("ij,ij->i", f_r[1:], f_r[:-1]) / np.maximum(norm[1:] * norm[:-1], 1e-300)
+        turn = cos < np.cos(np.pi / 4)
+        out[1:] |= turn
+        out[:-1] |= turn
+    return out
 
 
 def _branch(phi1: np.ndarray, phi2: np.ndarray):
@@ -201,12 +219,17 @@ def residual_and_jacobian(shape: SupportShape, z, f_r, m_r, f_cc, phi_o, critica
 
 
 def _newton(shape, z0, f_r, m_r, f_cc, phi_o, critical):
-    """Damped Newton, vectorised over samples. Returns z and a converged mask."""
+    """Damped Newton, vectorised over samples. Returns z and a converged mask.
+
+    Tolerances are relative to the load scale |f_r| + f_cc^d + |m_r| / R_mean [N], so
+    scaling the load and f_cc^d together scales nothing but the forces.
+    """
     z = z0.copy()
+    scale = np.linalg.norm(f_r, axis=1) + np.abs(f_cc) + np.abs(m_r) / shape.mean_radius
     r, J = residual_and_jacobian(shape, z, f_r, m_r, f_cc, phi_o, critical)
     res = np.linalg.norm(r, axis=1)
     for _ in range(NEWTON_MAX_ITER):
-        active = np.flatnonzero(res > NEWTON_TOL)
+        active = np.flatnonzero(res > NEWTON_TOL * scale)
         if not len(active):
             break
         Ja, ra = J[active], r[active]
@@ -234,17 +257,17 @@ def _newton(shape, z0, f_r, m_r, f_cc, phi_o, critical):
         z[active] = best_z
         r, J = residual_and_jacobian(shape, z, f_r, m_r, f_cc, phi_o, critical)
         res = np.linalg.norm(r, axis=1)
-    return z, (res <= 1e-10) & (z[:, 2] > 0) & (z[:, 3] > 0)
+    return z, (res <= 1e-10 * scale) & (z[:, 2] > 0) & (z[:, 3] > 0)
 
 
-def _other_holds(shape, z, f_cc, phi_o, critical, tol=1e-9):
+def _other_holds(shape, z, f_cc, phi_o, critical, rtol=1e-9):
     """Eq. (34) for the non-critical contact (sign restored): it carries >= f_cc^d along e12."""
     n1, rho1, *_ = contact_geometry(shape, z[:, 0], phi_o)
     n2, rho2, *_ = contact_geometry(shape, z[:, 1], phi_o)
     d = rho2 - rho1
     e = d / np.linalg.norm(d, axis=1)[:, None]
     other = np.where(critical == 1, z[:, 2] * _dot(n1, e), -z[:, 3] * _dot(n2, e))
-    return other >= f_cc - tol
+    return other >= f_cc * (1.0 - rtol)
 
 
 def _solve_exact(shape, z0, fr, mr, fc, po):
@@ -293,51 +316,86 @@ def friction_angles(f, n):
     return np.arctan2(cross2(n, f), _dot(n, f))
 
 
-def minimax_contacts(shape, z0, f_r, m_r, f_cc, phi_o):
-    """Contacts minimising max(|alpha_1|, |alpha_2|) at one sample where (31)-(34) have no root.
+def _minimax_objective(shape, P, f_r, m_r, f_cc, phi_o):
+    """max(|alpha_1|, |alpha_2|) at candidate contact pairs P (K, 2), either contact critical.
 
-    SLSQP on (phi_1, phi_2, t): minimise t subject to t >= +-alpha_k and Eq. (34)
-    for the non-critical contact. The critical contact of the warm start is tried
-    first, the other only if that fails. Cost: a few ms per sample.
+    Infinite where Eq. (34) fails for both designations or a normal force is not positive.
     """
-    fr = np.asarray(f_r, dtype=float)
-
-    def values(p, critical):
-        n1, n2 = unit(p[0]), unit(p[1])
-        _, rho1, *_ = contact_geometry(shape, p[:1], phi_o)
-        _, rho2, *_ = contact_geometry(shape, p[1:2], phi_o)
-        d = (rho2 - rho1)[0]
-        e = d / np.hypot(*d)
-        r1, r2 = rho1[0], rho2[0]
-        A = np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0],
-                      [-r1[1], r1[0], -r2[1], r2[0]], [0.0, 0.0, 0.0, 0.0]])
-        if critical == 0:
-            A[3, :2] = e
-        else:
-            A[3, 2:] = -e
-        x = np.linalg.solve(A, np.array([fr[0], fr[1], m_r, f_cc]))
-        f1, f2 = x[:2], x[2:]
-        a1 = np.arctan2(n1[0] * f1[1] - n1[1] * f1[0], n1 @ f1)
-        a2 = np.arctan2(n2[0] * f2[1] - n2[1] * f2[0], n2 @ f2)
-        other = -f2 @ e if critical == 0 else f1 @ e
-        return np.array([p[2] - a1, p[2] + a1, p[2] - a2, p[2] + a2, other - f_cc])
-
-    best = None
+    K = len(P)
+    best = np.full(K, np.inf)
+    fr = np.broadcast_to(f_r, (K, 2))
     for critical in (0, 1):
+        with np.errstate(all="ignore"):
+            try:
+                f1, f2, e = forces_at_contacts(shape, P[:, 0], P[:, 1], fr, np.full(K, m_r),
+                                               np.full(K, f_cc), np.full(K, phi_o), critical)
+            except np.linalg.LinAlgError:
+                continue
+            n1, n2 = unit(P[:, 0]), unit(P[:, 1])
+            a = np.maximum(np.abs(friction_angles(f1, n1)), np.abs(friction_angles(f2, n2)))
+            other = _dot(-f2, e) if critical == 0 else _dot(f1, e)
+            ok = (other >= f_cc * (1 - 1e-9)) & (_dot(f1, n1) > 0) & (_dot(f2, n2) > 0)
+        best = np.where(ok & np.isfinite(a) & (a < best), a, best)
+    return best
+
+
+MINIMAX_BOX = 0.1  # [rad] how far the fallback contacts may roll from the moment-free plan
+
+
+def minimax_contacts(shape, z0, f_r, m_r, f_cc, phi_o, box=MINIMAX_BOX, levels=8, points=9):
+    """Contacts minimising max(|alpha_1|, |alpha_2|) where Eqs. (31)-(34) have no root.
+
+    A bounded minimax: over contact pairs within +-``box`` [rad] of the moment-free plan
+    ``z0`` (the circle closed form, Figure 6), by a zooming grid search (``points`` x
+    ``points`` candidates clipped to the box, re-centred on the best and shrunk by 0.35
+    per level; 8 levels resolve 2e-5 rad). Bounded because the unconstrained minimum
+    need not exist near the plan: on a circle with m_r != 0 the larger friction angle
+    keeps falling, slowly, as the whole grasp rolls round the ball (0.196 -> 0.182 deg
+    over 0.4 rad in a test case), and a trajectory should not be sent there. The box
+    centre moves with the plan, so the fallback is continuous along a trajectory.
+    Returns (phi_1, phi_2) or None if no candidate meets (34) with positive normal forces.
+    """
+    centre = np.asarray(z0[:2], dtype=float)
+    lo, hi = centre - box, centre + box
+    offsets = np.linspace(-1.0, 1.0, points)
+    grid = np.stack(np.meshgrid(offsets, offsets, indexing="ij"), axis=-1).reshape(-1, 2)
+    best_val = _minimax_objective(shape, centre[None], f_r, m_r, f_cc, phi_o)[0]
+    best = centre.copy()
+    w = box
+    for _ in range(levels):
+        cand = np.clip(best + w * grid, lo, hi)
+        val = _minimax_objective(shape, cand, f_r, m_r, f_cc, phi_o)
+        k = int(np.argmin(val))
+        if val[k] < best_val:
+            best, best_val = cand[k], val[k]
+        w *= 0.35
+    if not np.isfinite(best_val):
+        return None
+    # Polish along the valley where alpha_1 = alpha_2 (a grid misses narrow oblique
+    # valleys): SLSQP on (phi_1, phi_2, t), minimise t s.t. t >= |alpha_k| and Eq. (34),
+    # within the same box.
+    for critical in (0, 1):
+        def cons(p, critical=critical):
+            f1, f2, e = forces_at_contacts(shape, p[:1], p[1:2], f_r[None], np.array([m_r]),
+                                           np.array([f_cc]), np.array([phi_o]), critical)
+            a1 = friction_angles(f1, unit(p[:1]))[0]
+            a2 = friction_angles(f2, unit(p[1:2]))[0]
+            other = (-f2 @ e[0])[0] if critical == 0 else (f1 @ e[0])[0]
+            return np.array([p[2] - a1, p[2] + a1, p[2] - a2, p[2] + a2, other - f_cc])
+
         try:
-            v = values(np.r_[z0[:2], 0.0], critical)
-        except np.linalg.LinAlgError:
+            sol = minimize(lambda p: p[2], np.r_[best, best_val],
+                           jac=lambda p: np.array([0.0, 0.0, 1.0]), method="SLSQP",
+                           bounds=[(lo[0], hi[0]), (lo[1], hi[1]), (0.0, np.pi / 2)],
+                           constraints=[{"type": "ineq", "fun": cons}],
+                           options={"ftol": 1e-12, "maxiter": 40})
+        except (np.linalg.LinAlgError, ValueError):
             continue
-        x0 = np.r_[z0[:2], np.max(np.abs(v[:4]))]
-        sol = minimize(lambda p: p[2], x0, jac=lambda p: np.array([0.0, 0.0, 1.0]),
-                       method="SLSQP", constraints=[{"type": "ineq", "fun": values,
-                                                      "args": (critical,)}],
-                       options={"ftol": 1e-10, "maxiter": 60})
-        if np.all(values(sol.x, critical) >= -1e-8) and (best is None or sol.x[2] < best[1]):
-            best = (sol.x[:2], sol.x[2])
-            if v[4] >= 0:  # the warm start's designation was already consistent
-                break
-    return None if best is None else best[0]
+        cand = np.clip(sol.x[:2], lo, hi)
+        v = _minimax_objective(shape, cand[None], f_r, m_r, f_cc, phi_o)[0]
+        if v < best_val:
+            best, best_val = cand, v
+    return best
 
 
 def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, t=None) -> ContactPlan:
@@ -348,7 +406,9 @@ def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, t=None) -> Contact
        mean radius, with contact 1 and then contact 2 as the critical contact.
     2. Continuation: samples the batch missed are retried in trajectory order
        from their converged neighbour.
-    3. Samples with no root get the minimax contacts (flagged not exact).
+    3. Samples with no root (flagged not exact): on a circle (m_r != 0) the moment-free
+       contacts of Figure 6 are kept; on other shapes, the bounded minimax contacts of
+       :func:`minimax_contacts`.
     Rates come from the implicit-function theorem, J_z z_dot = -(dr/dp) p_dot,
     and z_ddot from differentiating that identity once more (the derivative of
     J_z along the trajectory by a central difference of the analytic Jacobian,
@@ -371,11 +431,39 @@ def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, t=None) -> Contact
                     if oi[0]:
                         z[i], exact[i], crit[i], last = zi[0], True, ci[0], i
     missing = np.flatnonzero(~exact)
-    for i in missing:  # warm start from the previous sample's contacts
-        start = z[i - 1, :2] if i > 0 and np.all(np.isfinite(z[i - 1, :2])) else z0[i, :2]
-        p = minimax_contacts(shape, start, fr[i], mr[i], fc[i], po[i])
-        z[i, :2] = p if p is not None else z0[i, :2]
-        z[i, 2:] = np.nan
+    if len(missing):
+        # Multi-start: on a tilted or very eccentric shape the root can lie half a radian
+        # or more from the circle guess. Newton from a 7 x 7 grid of starts within
+        # +-0.9 rad, keeping the root nearest the guess.
+        off = np.linspace(-0.9, 0.9, 7)
+        starts = np.stack(np.meshgrid(off, off, indexing="ij"), axis=-1).reshape(-1, 2)
+        S = len(starts)
+        idx = np.repeat(missing, S)
+        zs = z0[idx].copy()
+        zs[:, :2] += np.tile(starts, (len(missing), 1))
+        zr, okr, cr = _solve_exact(shape, zs, fr[idx], mr[idx], fc[idx], po[idx])
+        dist = np.where(okr, np.abs(np.angle(np.exp(1j * (zr[:, :2] - z0[idx, :2])))).sum(1),
+                        np.inf).reshape(len(missing), S)
+        pick = np.argmin(dist, axis=1)
+        got = np.isfinite(dist[np.arange(len(missing)), pick])
+        rows = np.arange(len(missing)) * S + pick
+        z[missing[got]] = zr[rows[got]]
+        crit[missing[got]] = cr[rows[got]]
+        exact[missing[got]] = True
+        missing = np.flatnonzero(~exact)
+    if isinstance(shape, Circle):
+        # A circle cannot balance m_r with normal forces (they all pass through the centre),
+        # and the larger friction angle has no minimum near the plan: it falls slowly as the
+        # whole grasp rolls round the ball (0.196 -> 0.182 deg over 0.4 rad, m_r = -7.7e-3
+        # N m, in the tests), a marginal gain for a large, discontinuous roll. The
+        # moment-free contacts of Figure 6 are kept, with their exact rates; the
+        # allocation supplies m_r by friction and the friction angles are reported.
+        z[missing, :2] = z0[missing, :2]
+    else:
+        for i in missing:  # bounded minimax around the moment-free plan
+            p = minimax_contacts(shape, z0[i, :2], fr[i], mr[i], fc[i], po[i])
+            z[i, :2] = p if p is not None else z0[i, :2]
+    z[missing, 2:] = np.nan
 
     rates = np.zeros((n, 4))
     accel = np.zeros((n, 4))
@@ -384,7 +472,8 @@ def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, t=None) -> Contact
     # did not move from the circle guess, the guess's exact rates hold.
     _, Jz0 = residual_and_jacobian(shape, np.nan_to_num(z), fr, mr, fc, po, crit)
     regular = exact & (np.linalg.cond(Jz0) < 1e10)
-    on_guess = exact & ~regular & np.all(np.abs(z - z0) < 1e-12, axis=1)
+    on_guess = ~regular & np.all(np.abs(z[:, :2] - z0[:, :2]) < 1e-12, axis=1) & (
+        exact | isinstance(shape, Circle))
     guess_rates = np.column_stack([guess.phi1_dot, guess.phi2_dot, np.zeros((n, 2))])
     guess_accel = np.column_stack([guess.phi1_ddot, guess.phi2_ddot, np.zeros((n, 2))])
     rates[on_guess], accel[on_guess] = guess_rates[on_guess], guess_accel[on_guess]
@@ -423,6 +512,15 @@ def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, t=None) -> Contact
 
 def plan_contacts(shape: SupportShape, f_r, m_r, f_cc, phi_o, t) -> ContactPlan:
     """Dispatch: circle with m_r = 0 everywhere -> closed form; otherwise the general solver."""
-    if isinstance(shape, Circle) and np.all(np.abs(m_r[0]) <= 1e-12):
-        return circle_closed_form(f_r, f_cc)
-    return general_shape(shape, f_r, m_r, f_cc, phi_o, t)
+    if isinstance(shape, Circle):
+        # Figure 6 solves (31)-(34) wherever m_r = 0; where m_r != 0 no root exists (every
+        # normal force passes through the centre) and the moment-free contacts are kept
+        # (see general_shape for why not a minimax on a circle).
+        plan = circle_closed_form(f_r, f_cc)
+        plan.exact = np.abs(m_r[0]) <= 1e-12 * (1 + np.linalg.norm(f_r[0], axis=1))
+        plan.force1 = np.where(plan.exact, plan.force1, np.nan)
+        plan.force2 = np.where(plan.exact, plan.force2, np.nan)
+    else:
+        plan = general_shape(shape, f_r, m_r, f_cc, phi_o, t)
+    plan.singular = singular_resultant(f_r[0], f_cc[0])
+    return plan

@@ -33,6 +33,29 @@ NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 Vec2 = Annotated[list[Finite], Field(min_length=2, max_length=2)]
 Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
 
+# Request inputs carry physical ranges, so that no finite input overflows the arithmetic
+# (the answer must never hold inf or NaN): lengths within 1 km, masses within 1e6 kg,
+# forces within 1e7 N, times between 1 us and 1e6 s.
+
+
+def _range(lo: float | None = None, hi: float | None = None, *, gt: float | None = None):
+    return Annotated[float, Field(ge=lo, le=hi, gt=gt, allow_inf_nan=False)]
+
+
+Length = _range(-1e3, 1e3)
+Angle = _range(-1e3, 1e3)
+Mass = _range(hi=1e6, gt=0.0)
+InertiaValue = _range(hi=1e6, gt=0.0)
+ForceMagnitude = _range(hi=1e7, gt=0.0)
+ForceComponent = _range(-1e7, 1e7)
+Moment = _range(-1e6, 1e6)
+Accel = _range(-1e3, 1e3)
+Friction = _range(hi=1e2, gt=0.0)
+LengthVec = Annotated[list[Length], Field(min_length=2, max_length=3)]
+ForceVec = Annotated[list[ForceComponent], Field(min_length=2, max_length=3)]
+Wrench = Annotated[list[_range(-1e7, 1e7)], Field(min_length=3, max_length=3)]
+Gravity = Annotated[list[Accel], Field(min_length=2, max_length=2)]
+
 
 
 def _column(width: int | None, dtype=float):
@@ -112,8 +135,8 @@ class ObjectModel(_Model):
     """The manipulated object: shape, mass and inertia."""
 
     shape: Shape = Field(default_factory=CircleShape, description="Boundary of the object.")
-    mass: Positive = Field(DEFAULT_MASS, description="Mass m_O [kg].")
-    inertia: Positive | None = Field(
+    mass: Mass = Field(DEFAULT_MASS, description="Mass m_O [kg], up to 1e6.")
+    inertia: InertiaValue | None = Field(
         None,
         description=(
             "Moment of inertia about the centre of mass, normal to the plane [kg m^2]. "
@@ -139,13 +162,13 @@ class SinusoidTrajectory(_Model):
     """Eq. (35): x_O(t) = x_init + A [sin(2 pi t / T_m - pi / 2) + 1], y_O and phi_O constant."""
 
     kind: Literal["sinusoid"] = "sinusoid"
-    x_init: Finite = Field(0.0, description="x_O,init, start of the oscillation [m].")
-    y: Finite = Field(0.3, description="Constant y_O [m].")
-    phi: Finite = Field(0.0, description="Constant object orientation phi_O [rad].")
-    amplitude: Finite = Field(0.2, description="Amplitude A of Eq. (35) [m]; the travel is 2A.")
-    period: Positive = Field(4.0, description="Period T_m [s].")
-    duration: Positive = Field(8.0, description="Duration of the plan [s].")
-    rate: Positive = Field(1000.0, description="Sample rate [Hz].")
+    x_init: Length = Field(0.0, description="x_O,init, start of the oscillation [m].")
+    y: Length = Field(0.3, description="Constant y_O [m].")
+    phi: Angle = Field(0.0, description="Constant object orientation phi_O [rad].")
+    amplitude: Length = Field(0.2, description="Amplitude A of Eq. (35) [m]; the travel is 2A.")
+    period: _range(1e-3, 1e6) = Field(4.0, description="Period T_m [s], 1e-3 to 1e6.")
+    duration: _range(hi=1e6, gt=0.0) = Field(8.0, description="Duration of the plan [s].")
+    rate: _range(hi=1e6, gt=0.0) = Field(1000.0, description="Sample rate [Hz], up to 1e6.")
 
     @model_validator(mode="after")
     def _count(self) -> "SinusoidTrajectory":
@@ -173,10 +196,12 @@ class SampledTrajectory(_Model):
     """
 
     kind: Literal["samples"] = "samples"
-    t: list[Finite] = Field(..., description="Sample times, strictly increasing [s].")
-    x: list[Finite] = Field(..., description="x_O at each sample [m].")
-    y: list[Finite] = Field(..., description="y_O at each sample [m].")
-    phi: list[Finite] = Field(..., description="phi_O at each sample [rad].")
+    t: list[_range(-1e6, 1e6)] = Field(
+        ..., description="Sample times, strictly increasing, at least 1 us apart [s]."
+    )
+    x: list[Length] = Field(..., description="x_O at each sample [m].")
+    y: list[Length] = Field(..., description="y_O at each sample [m].")
+    phi: list[Angle] = Field(..., description="phi_O at each sample [rad].")
     end_condition: Literal["not-a-knot", "natural", "at-rest"] = Field(
         "not-a-knot", description="Boundary condition of the quintic interpolant at both ends."
     )
@@ -193,6 +218,11 @@ class SampledTrajectory(_Model):
         if np.any(dt <= 0):
             i = int(np.argmax(dt <= 0))
             raise ValueError(f"t: must be strictly increasing (t[{i + 1}] <= t[{i}])")
+        if np.any(dt < 1e-6):
+            i = int(np.argmax(dt < 1e-6))
+            raise ValueError(f"t: samples {i} and {i + 1} are closer than 1 us")
+        if n > MAX_SAMPLES:
+            raise ValueError(f"t: more than {MAX_SAMPLES} samples")
         return self
 
     def sample_count(self) -> int:
@@ -208,13 +238,16 @@ Trajectory = Annotated[Union[SinusoidTrajectory, SampledTrajectory], Field(discr
 class BackendOptions(_Model):
     """Options passed to the solver backend. Unset fields take the backend's defaults."""
 
-    tolerance: Positive | None = Field(
+    tolerance: _range(1e-14, 1e-2) | None = Field(
         None,
-        description="Absolute and relative tolerance for iterative solvers [-]; default 1e-9.",
+        description="Absolute and relative tolerance for iterative solvers [-], 1e-14 to "
+        "1e-2; default 1e-9.",
     )
-    time_limit_s: Positive | None = Field(None, description="Time limit per solve [s].")
-    max_iterations: Annotated[int, Field(gt=0)] | None = Field(
-        None, description="Iteration limit per solve."
+    time_limit_s: _range(hi=1e5, gt=0.0) | None = Field(
+        None, description="Time limit per solve [s]."
+    )
+    max_iterations: Annotated[int, Field(gt=0, le=10_000_000)] | None = Field(
+        None, description="Iteration limit per solve, up to 1e7."
     )
     cone_facets: Annotated[int, Field(ge=3, le=64)] = Field(
         8,
@@ -230,10 +263,10 @@ class PlanRequest(_Model):
     """Plan contact locations and forces along an object trajectory (Section 4)."""
 
     object: ObjectModel = Field(default_factory=ObjectModel, description="The held object.")
-    friction_coefficient: Positive = Field(
+    friction_coefficient: Friction = Field(
         DEFAULT_FRICTION, description="Coulomb friction coefficient mu at both contacts [-]."
     )
-    critical_force: Positive | list[Positive] = Field(
+    critical_force: ForceMagnitude | list[ForceMagnitude] = Field(
         10.0,
         description=(
             "Desired critical contact force f_cc^d of Eq. (19) [N]: one value, or one per sample."
@@ -242,8 +275,8 @@ class PlanRequest(_Model):
     trajectory: Trajectory = Field(
         default_factory=SinusoidTrajectory, description="Desired object pose over time."
     )
-    gravity: Vec2 = Field([0.0, -9.81], description="Gravitational acceleration [m/s^2].")
-    external_wrench: Vec3 | list[Vec3] = Field(
+    gravity: Gravity = Field([0.0, -9.81], description="Gravitational acceleration [m/s^2].")
+    external_wrench: Wrench | list[Wrench] = Field(
         [0.0, 0.0, 0.0],
         description=(
             "External wrench W on the object (f_x [N], f_y [N], moment [N m] about its centre), "
@@ -276,38 +309,38 @@ class PlanRequest(_Model):
 class Contact(_Model):
     """One point contact with Coulomb friction."""
 
-    point: list[Finite] = Field(..., description="Contact point, 2 or 3 coordinates [m].")
-    normal: list[Finite] = Field(
+    point: LengthVec = Field(..., description="Contact point, 2 or 3 coordinates [m].")
+    normal: list[_range(-1e3, 1e3)] = Field(
         ..., description="Inward normal of the object at the contact (need not be unit) [-]."
     )
-    friction_coefficient: Positive = Field(DEFAULT_FRICTION, description="mu at this contact [-].")
+    friction_coefficient: Friction = Field(DEFAULT_FRICTION, description="mu at this contact [-].")
 
 
 class AllocationRequest(_Model):
     """Allocate contact forces at one instant (Eqs. (15)-(20), Section 3.1)."""
 
     contacts: list[Contact] = Field(..., min_length=2, description="l >= 2 contacts.")
-    force: list[Finite] = Field(
+    force: ForceVec = Field(
         ..., description="Resultant force f_r the contacts must supply, Eq. (29) [N]."
     )
-    moment: Finite | list[Finite] = Field(
+    moment: Moment | list[Moment] = Field(
         0.0,
         description=(
             "Resultant moment m_r the contacts must supply about `reference_point`, Eq. (30): "
             "a scalar in 2D, 3 components in 3D [N m]."
         ),
     )
-    reference_point: list[Finite] | None = Field(
+    reference_point: LengthVec | None = Field(
         None, description="Point the moment is taken about (default: origin) [m]."
     )
-    critical_force: Positive | None = Field(
+    critical_force: ForceMagnitude | None = Field(
         None,
         description=(
             "f_cc^d [N]: with two contacts, f_1.e12 >= f_cc^d and -f_2.e12 >= f_cc^d "
             "(Eqs. (19), (33)-(34)); the minimum-norm solution meets one with equality."
         ),
     )
-    min_normal_force: NonNegative = Field(
+    min_normal_force: _range(0.0, 1e7) = Field(
         0.0, description="Lower bound on every normal force f_k.n_k, Eq. (15) [N]."
     )
     backend: str = Field("closed-form", description="Force-allocation backend.")
@@ -370,6 +403,8 @@ class SampleStatus(str, Enum):
     ok = "ok"
     no_exact_solution = "no_exact_solution"  # Eqs. (31)-(34) have no root; minimax contacts used
     critical_force_raised = "critical_force_raised"  # the cones need f_cc > f_cc^d
+    singular = "singular"  # f_r vanishes or reverses: e12 perpendicular to f_r is undefined
+    inaccurate = "inaccurate"  # the solver's answer misses its tolerance
     infeasible = "infeasible"
     solver_failed = "solver_failed"
 
@@ -585,6 +620,11 @@ def as_request(model: type[_Model], data: Any) -> Any:
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = ".".join(str(p) for p in err["loc"])
+        errors = exc.errors()
+        # In a union (one value or one per sample) report the branch that got furthest.
+        def branch_tag(p):  # pydantic's names for union branches, not field names
+            return isinstance(p, str) and ("constrained" in p or p.startswith("list["))
+
+        err = max(errors, key=lambda e: len([p for p in e["loc"] if not branch_tag(p)]))
+        loc = ".".join(str(p) for p in err["loc"] if not branch_tag(p))
         raise ProblemError(loc, err["msg"]) from None

@@ -130,9 +130,11 @@ def assemble(ctx: PlanContext, sol, name: str) -> Plan:
 
     infeasible = sol.infeasible()
     solved = found & np.isin(sol.status, [Status.optimal.value, Status.inaccurate.value])
+    inaccurate = sol.status == Status.inaccurate.value
     sample_status = np.select(
-        [infeasible, ~solved, fcc > f_cc[0] + FCC_TOL, ~cp.exact],
+        [infeasible, ~solved, inaccurate, cp.singular, fcc > f_cc[0] + FCC_TOL, ~cp.exact],
         [SampleStatus.infeasible.value, SampleStatus.solver_failed.value,
+         SampleStatus.inaccurate.value, SampleStatus.singular.value,
          SampleStatus.critical_force_raised.value, SampleStatus.no_exact_solution.value],
         SampleStatus.ok.value,
     )

@@ -52,12 +52,15 @@ class Backend:
             raise
         except Exception as exc:  # native solver errors never leak
             raise SolverError(f"{self.name} failed: {exc}") from exc
+        bad = np.zeros(problem.size, dtype=bool)
         if problem.infeasible_equalities is not None:
             # The balance rows were inconsistent (dropped as dependent by build_problem):
             # no force can meet them, whatever the solver made of the rest.
-            bad = problem.infeasible_equalities > 0
-            sol.x[bad] = np.nan
-            sol.status[bad] = Status.infeasible.value
+            bad |= problem.infeasible_equalities > 0
+        if problem.degenerate is not None:  # placeholder samples: see build_problem
+            bad |= problem.degenerate
+        sol.x[bad] = np.nan
+        sol.status[bad] = Status.infeasible.value
         return sol
 
     def _solve(self, problem: ForceProblem, options: BackendOptions) -> ForceSolution:

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from planner.allocation import ForceProblem, ForceSolution, det3, gram, solve3
-from planner.backends.base import Backend, Capabilities, Timer
+from planner.backends.base import Backend, Capabilities, Timer, accuracy_status
 from planner.errors import ProblemError
 from planner.models import Status
 
@@ -52,8 +52,18 @@ class ClosedForm(Backend):
             null /= norm
             # Minimum-norm particular solution f_m = A^T (A A^T)^-1 b (Section 3.1, [19]).
             AAt = gram(A)
-            y = solve3(AAt, problem.b) if m == 3 else np.linalg.solve(AAt, problem.b[..., None])[..., 0]
-            f_m = np.einsum("nik,ni->nk", A, y)
+
+            def solve(rhs):
+                return solve3(AAt, rhs) if m == 3 else np.linalg.solve(AAt, rhs[..., None])[..., 0]
+
+            f_m = np.einsum("nik,ni->nk", A, solve(problem.b))
+            # Normal equations square the conditioning, which is poor when f_cc^d << |f_r|
+            # (the contacts close in, Figure 5(b)); two steps of iterative refinement and a
+            # projection off the null space restore the residual to round-off.
+            for _ in range(2):
+                resid = problem.b - np.einsum("nik,nk->ni", A, f_m)
+                f_m = f_m + np.einsum("nik,ni->nk", A, solve(resid))
+                f_m = f_m - np.einsum("nk,nk->n", f_m, null)[:, None] * null
             a = np.einsum("npk,nk->np", problem.G, null)
             c = problem.h - np.einsum("npk,nk->np", problem.G, f_m)
             eps = 1e-14
@@ -71,6 +81,9 @@ class ClosedForm(Backend):
                 x[bad] = np.nan
                 feasible &= ~bad
         status = np.where(feasible, Status.optimal.value, Status.infeasible.value)
+        if feasible.any():  # inaccurate is never optimal: check what the arithmetic gave
+            status[feasible] = accuracy_status(problem.subset(np.flatnonzero(feasible)),
+                                               x[feasible], self.tol(options))
         return ForceSolution(
             x, status, np.zeros(problem.size, dtype=int), t_build.total, t_solve.total,
             self.solver, self.version(), {"lambda_interval": (lo, hi)},

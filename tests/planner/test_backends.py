@@ -208,3 +208,52 @@ def test_property_backends_agree_on_generated_planar_loads(mu, fcc, tilt, load):
         if not ref.infeasible()[0]:
             scale = 1 + np.abs(ref.x).max()
             assert np.abs(sol.x - ref.x).max() <= 1e-6 * scale
+
+
+def test_a_degenerate_sample_does_not_change_the_others():
+    """Sample 0's contacts coincide (2e-10 rad apart); sample 1 is a grasp with a moment.
+
+    The degenerate sample is flagged with its own diagnosis; sample 1 is solved exactly as
+    it would be alone (it once lost its moment row to its neighbour's rank)."""
+    from planner.allocation import diagnose
+
+    R = 0.11
+
+    def pair(a1, a2):
+        n = np.array([[np.cos(a1), np.sin(a1)], [np.cos(a2), np.sin(a2)]])
+        return -R * n, n
+
+    P0, N0 = pair(np.pi / 2 - 1e-10, np.pi / 2 + 1e-10)
+    P1, N1 = pair(0.2, np.pi - 0.2)
+    points, normals = np.stack([P0, P1]), np.stack([N0, N1])
+    force, moment = np.array([[0, 4.2], [0, 4.2]]), np.array([[0.0], [0.05]])
+    both = build_problem(points, normals, np.array([1.0, 1.0]), force, moment,
+                         critical_force=np.full(2, 1.0))
+    alone = build_problem(points[1:], normals[1:], np.array([1.0, 1.0]), force[1:], moment[1:],
+                          critical_force=np.full(1, 1.0))
+    assert "degenerate" in diagnose(both, 0).message
+    for name in ("closed-form", "qpsolvers:quadprog", "batched:clarabel", "cvxpy:CLARABEL"):
+        sb, sa = get_backend(name).solve(both), get_backend(name).solve(alone)
+        assert sb.status[0] == "infeasible" and np.all(np.isnan(sb.x[0]))
+        assert sb.status[1] == sa.status[0] == "optimal", name
+        np.testing.assert_allclose(sb.x[1], sa.x[0], atol=1e-7)
+
+
+@pytest.mark.parametrize("mass", [1e2, 1e4, 1e5])
+def test_closed_form_stays_accurate_under_heavy_loads(short_request, mass):
+    """f_cc^d << |f_r| brings the contacts together (Figure 5(b)) and squares the
+    conditioning of the normal equations; the closed form refines and checks itself."""
+    req = {**short_request, "object": {"shape": {"kind": "circle", "radius": 0.11}, "mass": mass}}
+    ref = planner.plan(req, backend="qpsolvers:quadprog")
+    got = planner.plan(req)
+    load = mass * 9.81
+    assert got.status.value == "optimal"
+    assert got.solver.max_balance_residual <= 1e-12 * load
+    assert np.abs(got.array("f1") - ref.array("f1")).max() <= 1e-9 * load
+
+
+def test_inaccurate_solves_are_flagged_per_sample(short_request):
+    req = {**short_request, "backend_options": {"tolerance": 1e-14, "max_iterations": 2}}
+    p = planner.plan(req, backend="cvxpy:CLARABEL")
+    assert p.status.value != "optimal"
+    assert "ok" not in set(p.sample_status.tolist())

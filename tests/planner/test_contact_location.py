@@ -10,8 +10,7 @@ from hypothesis import strategies as st
 import planner
 from planner.contact_location import (
     contact_geometry,
-    forces_at_contacts,
-    friction_angles,
+    cross2,
     residual_and_jacobian,
 )
 from planner.shapes import Ellipse
@@ -125,39 +124,70 @@ def test_residual_jacobian_matches_finite_differences():
 
 
 def test_circle_with_angular_acceleration_has_no_exact_solution(paper_request):
-    """m_r != 0 on a circle: the paper notes (31)-(34) have no root; minimax contacts are used."""
+    """m_r != 0 on a circle: (31)-(34) have no root (the paper notes it); flagged, and the
+    moment-free contacts of Figure 6 are kept while friction supplies the moment."""
     req = copy.deepcopy(paper_request)
     n = 21
     t = np.linspace(0, 1, n)
     req["trajectory"] = {"kind": "samples", "t": t.tolist(), "x": [0.2] * n, "y": [0.3] * n,
                          "phi": (0.3 * np.sin(2 * np.pi * t)).tolist()}
     plan = planner.plan(req)
-    status = plan.sample_status
     m_r = plan.array("resultant_moment")
-    assert np.all(status[np.abs(m_r) > 1e-9] == "no_exact_solution")
-    # still a valid allocation: balance, f_cc, inside the cones
+    moving = np.abs(m_r) > 1e-9
+    assert moving.sum() > 10
+    assert np.all(plan.sample_status[moving] == "no_exact_solution")
+    # still a valid allocation: balance, f_cc, inside the cones, with friction now
     assert plan.solver.max_balance_residual < 1e-9
-    np.testing.assert_allclose(plan.array("f_cc"), 10.0, atol=1e-6)
+    np.testing.assert_allclose(plan.array("f_cc"), 10.0, atol=1e-9)
     alpha = np.maximum(np.abs(plan.array("friction_angle1")), np.abs(plan.array("friction_angle2")))
-    assert np.all(alpha[np.abs(m_r) > 1e-9] > 0)
-    assert np.all(alpha < np.arctan(0.5))
-    # the minimax contacts beat the circle closed form's contacts (which ignore m_r)
-    from planner.shapes import Circle
+    assert np.all(alpha[moving] > 0) and np.all(alpha < np.arctan(0.5))
+    # the contacts are those of Figure 6 for the same f_r: e12 perpendicular to f_r
+    fr = plan.array("resultant_force")
+    assert np.abs(np.einsum("ij,ij->i", plan.array("e12"), fr)).max() < 1e-9
+    # the tangential forces supply m_r: sum of rho x f = m_r
+    centre = plan.array("pose")[:, :2]
+    moment = sum(cross2(plan.array(f"contact{i}") - centre, plan.array(f"f{i}")) for i in (1, 2))
+    np.testing.assert_allclose(moment, m_r, atol=1e-12)
 
-    shape = Circle(0.11)
-    i = int(np.argmax(np.abs(m_r)))
-    fr = plan.array("resultant_force")[i:i + 1]
-    u = np.array([fr[0, 1], -fr[0, 0]]) / np.linalg.norm(fr)
-    f1 = 0.5 * fr[0] + 10 * u
-    f2 = 0.5 * fr[0] - 10 * u
-    p1, p2 = np.arctan2(f1[1], f1[0]), np.arctan2(f2[1], f2[0])
-    best = np.inf
-    for c in (0, 1):
-        g1, g2, _ = forces_at_contacts(shape, np.array([p1]), np.array([p2]), fr, m_r[i:i + 1],
-                                       np.array([10.0]), np.zeros(1), c)
-        best = min(best, max(abs(friction_angles(g1, np.array([[np.cos(p1), np.sin(p1)]]))[0]),
-                             abs(friction_angles(g2, np.array([[np.cos(p2), np.sin(p2)]]))[0])))
-    assert alpha[i] <= best + 1e-9
+
+def test_minimax_fallback_on_an_ellipse_beats_the_moment_free_contacts():
+    """An ellipse with an external moment too large for (31)-(34): the bounded minimax
+    contacts have a smaller larger-friction-angle than the moment-free guess."""
+    from planner.contact_location import _minimax_objective, circle_closed_form, minimax_contacts
+
+    shape = Ellipse(0.12, 0.10)
+    fr = np.array([0.0, 4.2])
+    z3 = np.zeros((1, 2))
+    g = circle_closed_form((fr[None], z3, z3), (np.array([10.0]), np.zeros(1), np.zeros(1)))
+    z0 = np.array([g.phi1[0], g.phi2[0]])
+    m_r = 0.05
+    p = minimax_contacts(shape, z0, fr, m_r, 10.0, 0.0)
+    assert p is not None and np.all(np.abs(p - z0) <= 0.1 + 1e-12)
+    best = _minimax_objective(shape, p[None], fr, m_r, 10.0, 0.0)[0]
+    guess = _minimax_objective(shape, z0[None], fr, m_r, 10.0, 0.0)[0]
+    assert best < guess
+    # and no point of a fine grid over the same box does better by more than 1e-4 rad
+    o = np.linspace(-0.1, 0.1, 201)
+    grid = np.stack(np.meshgrid(o, o, indexing="ij"), axis=-1).reshape(-1, 2) + z0
+    assert best <= _minimax_objective(shape, grid, fr, m_r, 10.0, 0.0).min() + 1e-4
+
+
+def test_weightless_oscillation_flags_the_resultant_reversal(paper_request):
+    """g = 0: f_r = m x_ddot passes through zero at t = 1, 3, 5, 7 s and e12 must turn by
+    90 deg there (Figure 6's rule is singular); those samples are flagged, not ok."""
+    req = copy.deepcopy(paper_request)
+    req["gravity"] = [0.0, 0.0]
+    req["trajectory"]["rate"] = 100.0
+    plan = planner.plan(req)
+    t = plan.array("t")
+    flagged = t[plan.sample_status == "singular"]
+    assert len(flagged) >= 4
+    for crossing in (1.0, 3.0, 5.0, 7.0):
+        assert np.min(np.abs(flagged - crossing)) <= 0.011
+    jumps = np.abs(np.diff(plan.array("phi1")))
+    big = np.flatnonzero(jumps > 0.5)
+    for k in big:  # every jump of the plan sits on a flagged sample
+        assert "singular" in (plan.sample_status[k], plan.sample_status[k + 1])
 
 
 @settings(max_examples=25, deadline=None)
@@ -172,7 +202,7 @@ def test_property_ellipse_static_grasp_satisfies_eq31_34(a, b, phi_o, fcc):
     }
     plan = planner.plan(req)
     ok = plan.sample_status == "ok"
-    if ok.any():
-        r31, r32, r33, _ = _eq31_to_34(plan, Ellipse(a, b))
-        assert max(r31, r32, r33) <= 1e-8
-    assert plan.solver.max_balance_residual <= 1e-9
+    assert ok.all(), plan.sample_status  # a static symmetric grasp always has a root
+    r31, r32, r33, _ = _eq31_to_34(plan, Ellipse(a, b))
+    assert max(r31, r32, r33) <= 1e-8 * (1 + fcc)
+    assert plan.solver.max_balance_residual <= 1e-9 * (1 + fcc)

@@ -96,7 +96,7 @@ BAD_PLANS = [
     ("empty wrench list", {"external_wrench": []}, "external_wrench", "an empty list"),
     ("overflowing sample count",
      {"trajectory": {"kind": "sinusoid", "duration": 1e200, "rate": 1e200}},
-     "trajectory.sinusoid.duration", "more than 10000000 samples"),
+     "trajectory.sinusoid.duration", "less than or equal to 1000000"),
     ("wrong type", {"backend_options": {"warm_start": 0}}, "backend_options.warm_start",
      "boolean"),
     ("string number", {"object": {"mass": "0.43"}}, "object.mass", "number"),
