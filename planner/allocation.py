@@ -446,7 +446,11 @@ def allocation_result(req, problem: ForceProblem, sol: ForceSolution, name: str)
         iterations=int(np.sum(sol.iterations)), max_balance_residual=float(bal.max()),
         max_cone_violation=float(viol.max()), statuses={status.value: 1},
     )
+    from planner.friction_cone import pyramid_conservatism
+
     return AllocationResult(
+        friction_model=problem.cone,
+        friction_conservatism=pyramid_conservatism(problem.facets) if problem.cone == "pyramid" else 0.0,
         status=status, forces=forces.tolist(), normal_forces=fn.tolist(),
         friction_angles=angles.tolist(), critical_force=fcc, internal_force=internal,
         balance_residual=float(bal[0]), cone_violation=float(viol[0]), diagnosis=diagnosis,

@@ -472,6 +472,14 @@ class AllocationResult(_Model):
     diagnosis: Diagnosis | None = Field(
         None, description="Binding contact and constraint when the request is infeasible."
     )
+    friction_model: Literal["linear-exact", "soc", "pyramid"] = Field(
+        ..., description="How Eq. (16) was posed: exact 2D edges, exact 3D second-order "
+        "cones, or the inscribed k-facet pyramid of a QP-only backend in 3D."
+    )
+    friction_conservatism: NonNegative = Field(
+        ..., description="Worst-case fraction by which the friction model shrinks mu: "
+        "1 - cos(pi / k) for the pyramid, 0 for exact cones [-]."
+    )
     solver: SolverInfo = Field(..., description="What the backend did.")
 
 

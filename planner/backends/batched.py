@@ -46,7 +46,8 @@ class _Batched(Backend):
             times["build"] += tb
             times["solve"] += ts
             iters[idx] += it
-            if st.is_infeasible and len(idx) > 1:
+            if st is not Status.optimal and st is not Status.inaccurate and len(idx) > 1:
+                # one infeasible or hard sample spoils the stack: bisect to isolate it
                 half = len(idx) // 2
                 run(idx[:half])
                 run(idx[half:])

@@ -257,3 +257,12 @@ def test_inaccurate_solves_are_flagged_per_sample(short_request):
     p = planner.plan(req, backend="cvxpy:CLARABEL")
     assert p.status.value != "optimal"
     assert "ok" not in set(p.sample_status.tolist())
+
+
+def test_allocation_reports_the_friction_model_and_its_conservatism():
+    req = _grasp3d(np.random.default_rng(0))
+    soc = planner.allocate(req, backend="cvxpy:CLARABEL")
+    pyr = planner.allocate({**req, "backend_options": {"cone_facets": 6}}, backend="qpsolvers:quadprog")
+    assert soc.friction_model == "soc" and soc.friction_conservatism == 0.0
+    assert pyr.friction_model == "pyramid"
+    assert abs(pyr.friction_conservatism - (1 - np.cos(np.pi / 6))) < 1e-15
