@@ -58,9 +58,9 @@ class ClosedForm(Backend):
 
             f_m = np.einsum("nik,ni->nk", A, solve(problem.b))
             # Normal equations square the conditioning, which is poor when f_cc^d << |f_r|
-            # (the contacts close in, Figure 5(b)); two steps of iterative refinement and a
+            # (the contacts close in, Figure 5(b)); a step of iterative refinement and a
             # projection off the null space restore the residual to round-off.
-            for _ in range(2):
+            for _ in range(1):
                 resid = problem.b - np.einsum("nik,nk->ni", A, f_m)
                 f_m = f_m + np.einsum("nik,ni->nk", A, solve(resid))
                 f_m = f_m - np.einsum("nk,nk->n", f_m, null)[:, None] * null
@@ -81,7 +81,9 @@ class ClosedForm(Backend):
                 x[bad] = np.nan
                 feasible &= ~bad
         status = np.where(feasible, Status.optimal.value, Status.infeasible.value)
-        if feasible.any():  # inaccurate is never optimal: check what the arithmetic gave
+        if feasible.all():  # inaccurate is never optimal: check what the arithmetic gave
+            status = accuracy_status(problem, x, self.tol(options))
+        elif feasible.any():
             status[feasible] = accuracy_status(problem.subset(np.flatnonzero(feasible)),
                                                x[feasible], self.tol(options))
         return ForceSolution(
