@@ -15,12 +15,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-import planner  # noqa: E402
-from planner.cli import _summary  # noqa: E402
-from planner.models import dump_plan_json  # noqa: E402
+import planner
+from planner.cli import _summary
+from planner.models import dump_plan_json
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "out"

@@ -74,7 +74,7 @@ class ForceProblem:
     def has_soc(self) -> bool:
         return self.C.shape[1] > 0
 
-    def sample(self, i: int) -> "ForceProblem":
+    def sample(self, i: int) -> ForceProblem:
         s = slice(i, i + 1)
         return ForceProblem(
             self.A[s], self.b[s], self.G[s], self.h[s], self.C[s], self.c[s],
@@ -83,7 +83,7 @@ class ForceProblem:
             None if self.degenerate is None else self.degenerate[s],
         )
 
-    def subset(self, idx: np.ndarray) -> "ForceProblem":
+    def subset(self, idx: np.ndarray) -> ForceProblem:
         return ForceProblem(
             self.A[idx], self.b[idx], self.G[idx], self.h[idx], self.C[idx], self.c[idx],
             self.row_labels, self.soc_labels, self.dim, self.contacts, self.cone, self.facets,
@@ -367,10 +367,10 @@ def diagnose(problem: ForceProblem, i: int = 0):
         return None
     if x.value is None:
         return None
-    worst, label, amount = None, None, 0.0
+    label, amount = None, 0.0
     if slack_rows is not None and slack_rows.value.size:
         j = int(np.argmax(slack_rows.value))
-        worst, label, amount = j, problem.row_labels[j], float(slack_rows.value[j])
+        label, amount = problem.row_labels[j], float(slack_rows.value[j])
     if slack_soc is not None:
         q = int(np.argmax(slack_soc.value))
         if slack_soc.value[q] > amount:
@@ -393,7 +393,7 @@ def diagnose(problem: ForceProblem, i: int = 0):
 def allocate(request, *, backend: str | None = None):
     """Allocate contact forces at one instant (POST /v1/allocations)."""
     from planner.backends import get_backend
-    from planner.models import AllocationRequest, AllocationResult, SolverInfo, as_request
+    from planner.models import AllocationRequest, as_request
 
     req = as_request(AllocationRequest, request)
     name = backend or req.backend

@@ -14,7 +14,7 @@ n_i = (cos phi_i, sin phi_i).
 from __future__ import annotations
 
 from enum import Enum
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import (
@@ -121,14 +121,14 @@ class EllipseShape(_Model):
     ] = Field(..., description="Semi-axes (a, b) along the body x and y axes [m], 1e-6 to 1e3.")
 
     @model_validator(mode="after")
-    def _aspect(self) -> "EllipseShape":
+    def _aspect(self) -> EllipseShape:
         a, b = self.semi_axes
         if max(a, b) / min(a, b) > 1e3:
             raise ValueError("semi_axes: aspect ratio above 1000 is not supported")
         return self
 
 
-Shape = Annotated[Union[CircleShape, EllipseShape], Field(discriminator="kind")]
+Shape = Annotated[CircleShape | EllipseShape, Field(discriminator="kind")]
 
 
 class ObjectModel(_Model):
@@ -171,7 +171,7 @@ class SinusoidTrajectory(_Model):
     rate: _range(hi=1e6, gt=0.0) = Field(1000.0, description="Sample rate [Hz], up to 1e6.")
 
     @model_validator(mode="after")
-    def _count(self) -> "SinusoidTrajectory":
+    def _count(self) -> SinusoidTrajectory:
         n = self.duration * self.rate
         if not np.isfinite(n) or n + 1 > MAX_SAMPLES:
             raise ValueError(f"duration: duration x rate gives more than {MAX_SAMPLES} samples")
@@ -207,7 +207,7 @@ class SampledTrajectory(_Model):
     )
 
     @model_validator(mode="after")
-    def _check(self) -> "SampledTrajectory":
+    def _check(self) -> SampledTrajectory:
         n = len(self.t)
         if n < MIN_SAMPLES:
             raise ValueError(f"t: needs at least {MIN_SAMPLES} samples, got {n}")
@@ -229,7 +229,7 @@ class SampledTrajectory(_Model):
         return len(self.t)
 
 
-Trajectory = Annotated[Union[SinusoidTrajectory, SampledTrajectory], Field(discriminator="kind")]
+Trajectory = Annotated[SinusoidTrajectory | SampledTrajectory, Field(discriminator="kind")]
 
 
 # --------------------------------------------------------------------------- backends
@@ -289,7 +289,7 @@ class PlanRequest(_Model):
     )
 
     @model_validator(mode="after")
-    def _per_sample_lengths(self) -> "PlanRequest":
+    def _per_sample_lengths(self) -> PlanRequest:
         n = self.trajectory.sample_count()
         for name in ("critical_force", "external_wrench"):
             value = getattr(self, name)
@@ -349,7 +349,7 @@ class AllocationRequest(_Model):
     )
 
     @model_validator(mode="after")
-    def _dims(self) -> "AllocationRequest":
+    def _dims(self) -> AllocationRequest:
         dim = len(self.force)
         if dim not in (2, 3):
             raise ValueError(f"force: needs 2 (planar) or 3 (spatial) components, got {dim}")
@@ -548,7 +548,7 @@ class ComparisonRequest(_Model):
     reference: str = Field("closed-form", description="Backend the others are measured against.")
 
     @model_validator(mode="after")
-    def _one(self) -> "ComparisonRequest":
+    def _one(self) -> ComparisonRequest:
         if (self.plan is None) == (self.allocation is None):
             raise ValueError("plan: give exactly one of `plan` or `allocation`")
         return self

@@ -18,8 +18,8 @@ import numpy as np
 
 from planner.allocation import build_problem, diagnose, residuals
 from planner.backends import get_backend
-from planner.errors import SolverError
 from planner.contact_location import contact_geometry, friction_angles, plan_contacts
+from planner.errors import SolverError
 from planner.models import (
     Plan,
     PlanRequest,

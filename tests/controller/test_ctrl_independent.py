@@ -15,13 +15,13 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from ctrl_helpers import BRANCHES, random_task_point
 
 from controller.arms import System, _arm_dict, inertia_and_bias, robot1, robot2
 from controller.plan_source import InProcessPlanSource
 from controller.plant import Plant
 from controller.simulate import preset, run
 from controller.task_space import TaskSpaceModel
-from ctrl_helpers import BRANCHES, random_task_point
 
 G = np.array([0.0, -9.81])
 
