@@ -149,7 +149,8 @@ def assemble(ctx: PlanContext, sol, name: str) -> Plan:
                 "message": f"{len(bad)} of {len(t)} samples infeasible, first at "
                            f"t = {t[bad[0]]:.4g} s: {diagnosis.message}",
             })
-    bal, viol = residuals(problem, xs)
+    cached = sol.extras.get("residuals")
+    bal, viol = cached if cached is not None and found.all() else residuals(problem, xs)
     ok = found
     counts = {s.value: int(c) for s in Status if (c := np.count_nonzero(sol.status == s.value))}
     info = SolverInfo(

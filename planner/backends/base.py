@@ -71,16 +71,17 @@ class Backend:
         return options.tolerance or DEFAULT_TOL
 
 
-def accuracy_status(problem: ForceProblem, x: np.ndarray, tol: float) -> np.ndarray:
+def accuracy_status(problem: ForceProblem, x: np.ndarray, tol: float,
+                    res: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """Optimal if the returned x meets balance and cones to a tolerance scaled by the load.
 
     Used by backends whose native status says only "found": an answer that
     misses the constraints by more than 1e3 tol (relative to the load) is
-    reported inaccurate, never optimal.
+    reported inaccurate, never optimal. ``res`` passes residuals already computed.
     """
     from planner.allocation import residuals
 
-    bal, viol = residuals(problem, np.nan_to_num(x))
+    bal, viol = residuals(problem, np.nan_to_num(x)) if res is None else res
     scale = 1.0 + np.abs(problem.b).max(axis=1) + np.abs(problem.h).max(axis=1, initial=0.0)
     ok = np.all(np.isfinite(x), axis=1) & (bal <= 1e3 * tol * scale) & (viol <= 1e3 * tol * scale)
     return np.where(ok, Status.optimal.value, Status.inaccurate.value)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.allocation import ForceProblem, ForceSolution, det3, gram, solve3
+from planner.allocation import ForceProblem, ForceSolution, det3, gram, residuals, solve3
 from planner.backends.base import Backend, Capabilities, Timer, accuracy_status
 from planner.errors import ProblemError
 from planner.models import Status
@@ -81,12 +81,15 @@ class ClosedForm(Backend):
                 x[bad] = np.nan
                 feasible &= ~bad
         status = np.where(feasible, Status.optimal.value, Status.infeasible.value)
+        extras = {"lambda_interval": (lo, hi)}
         if feasible.all():  # inaccurate is never optimal: check what the arithmetic gave
-            status = accuracy_status(problem, x, self.tol(options))
+            res = residuals(problem, x)
+            status = accuracy_status(problem, x, self.tol(options), res)
+            extras["residuals"] = res  # reused by the plan: the same x
         elif feasible.any():
             status[feasible] = accuracy_status(problem.subset(np.flatnonzero(feasible)),
                                                x[feasible], self.tol(options))
         return ForceSolution(
             x, status, np.zeros(problem.size, dtype=int), t_build.total, t_solve.total,
-            self.solver, self.version(), {"lambda_interval": (lo, hi)},
+            self.solver, self.version(), extras,
         )
