@@ -7,6 +7,16 @@ from pathlib import Path
 import numpy as np
 
 
+def _save(plt, fig, outdir: Path, title: str, name: str) -> Path:
+    """Title, lay out, write at 110 dpi and close one figure; returns its path."""
+    fig.suptitle(title)
+    fig.tight_layout()
+    path = outdir / name
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot_all(result, outdir: Path) -> list[Path]:
     import matplotlib
 
@@ -34,12 +44,8 @@ def plot_all(result, outdir: Path) -> list[Path]:
     ax[2].set_ylabel("error [mm]")
     ax[2].set_xlabel("t [s]")
     ax[2].legend()
-    fig.suptitle(f"Figure {nums[0]}: object position, {src}")
-    fig.tight_layout()
-    p = outdir / f"figure{nums[0]}_position.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    paths.append(p)
+    paths.append(_save(plt, fig, outdir, f"Figure {nums[0]}: object position, {src}",
+                       f"figure{nums[0]}_position.png"))
 
     fig, ax = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     for k in range(2):
@@ -49,12 +55,9 @@ def plot_all(result, outdir: Path) -> list[Path]:
         ax[k].legend()
     ax[1].set_xlabel("t [s]")
     ff = "with" if result.scenario.feedforward_phi else "without"
-    fig.suptitle(f"Figure {nums[1]}: palm orientations, {src}, {ff} phi feed-forward")
-    fig.tight_layout()
-    p = outdir / f"figure{nums[1]}_palms.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    paths.append(p)
+    paths.append(_save(plt, fig, outdir,
+                       f"Figure {nums[1]}: palm orientations, {src}, {ff} phi feed-forward",
+                       f"figure{nums[1]}_palms.png"))
 
     fig, ax = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     ax[0].plot(t, tr["f_cc"], label="f_cc (true)")
@@ -75,10 +78,7 @@ def plot_all(result, outdir: Path) -> list[Path]:
     ax[1].set_ylabel("angle [deg]")
     ax[1].set_xlabel("t [s]")
     ax[1].legend()
-    fig.suptitle(f"Figure {nums[2]}: critical contact force and friction angles, {src}")
-    fig.tight_layout()
-    p = outdir / f"figure{nums[2]}_forces.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    paths.append(p)
+    paths.append(_save(plt, fig, outdir,
+                       f"Figure {nums[2]}: critical contact force and friction angles, {src}",
+                       f"figure{nums[2]}_forces.png"))
     return paths

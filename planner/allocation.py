@@ -75,15 +75,9 @@ class ForceProblem:
         return self.C.shape[1] > 0
 
     def sample(self, i: int) -> ForceProblem:
-        s = slice(i, i + 1)
-        return ForceProblem(
-            self.A[s], self.b[s], self.G[s], self.h[s], self.C[s], self.c[s],
-            self.row_labels, self.soc_labels, self.dim, self.contacts, self.cone, self.facets,
-            None if self.infeasible_equalities is None else self.infeasible_equalities[s],
-            None if self.degenerate is None else self.degenerate[s],
-        )
+        return self.subset(slice(i, i + 1))
 
-    def subset(self, idx: np.ndarray) -> ForceProblem:
+    def subset(self, idx: np.ndarray | slice) -> ForceProblem:
         return ForceProblem(
             self.A[idx], self.b[idx], self.G[idx], self.h[idx], self.C[idx], self.c[idx],
             self.row_labels, self.soc_labels, self.dim, self.contacts, self.cone, self.facets,

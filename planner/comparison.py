@@ -26,12 +26,6 @@ from planner.models import (
 )
 
 
-def _worst(status: np.ndarray) -> Status:
-    from planner.planning import _worst as worst
-
-    return worst([Status(s) for s in set(status.tolist())])
-
-
 def compare(request, *, backends: list[str] | None = None, reference: str | None = None
             ) -> ComparisonReport:
     """Run a plan or allocation request on several backends.
@@ -99,7 +93,7 @@ def compare(request, *, backends: list[str] | None = None, reference: str | None
         bal, viol = residuals(prob, np.where(found[:, None], sol.x, 0.0))
         dev = float(np.abs(sol.x[both] - ref_sol.x[both]).max()) if both.any() else None
         rows.append(BackendComparison(
-            name=name, status=_worst(sol.status), build_time_s=sol.build_time_s,
+            name=name, status=Status.worst(set(sol.status.tolist())), build_time_s=sol.build_time_s,
             solve_time_s=sol.solve_time_s, iterations=int(np.sum(sol.iterations)),
             max_force_deviation_n=dev,
             max_balance_residual=float(bal[found].max()) if found.any() else 0.0,

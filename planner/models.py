@@ -396,6 +396,13 @@ class Status(str, Enum):
     def is_infeasible(self) -> bool:
         return self in (Status.infeasible, Status.infeasible_inaccurate)
 
+    @classmethod
+    def worst(cls, statuses) -> "Status":
+        """The worst of some statuses (or their string values): infeasible last."""
+        order = [cls.optimal, cls.inaccurate, cls.max_iterations, cls.time_limit,
+                 cls.numerical_error, cls.failed, cls.infeasible_inaccurate, cls.infeasible]
+        return max((cls(s) for s in statuses), key=order.index)
+
 
 class SampleStatus(str, Enum):
     """Per-sample outcome of a plan."""

@@ -36,12 +36,6 @@ from planner.trajectory import per_sample, pose_samples
 FCC_TOL = 1e-6  # [N] f_cc above f_cc^d by more than this is reported as raised
 
 
-def _worst(statuses: list[Status]) -> Status:
-    order = [Status.optimal, Status.inaccurate, Status.max_iterations, Status.time_limit,
-             Status.numerical_error, Status.failed, Status.infeasible_inaccurate, Status.infeasible]
-    return max(statuses, key=order.index)
-
-
 def plan(request, *, backend: str | None = None) -> Plan:
     """Plan palm orientations, contacts and forces for a :class:`PlanRequest`.
 
@@ -169,7 +163,7 @@ def assemble(ctx: PlanContext, sol, name: str) -> Plan:
         return a
 
     return Plan.model_construct(
-        status=_worst([Status(k) for k in counts]),
+        status=Status.worst(counts),
         t=rows(t), pose=rows(pose[0]), pose_dot=rows(pose[1]), pose_ddot=rows(pose[2]),
         pose_dddot=rows(pose[3]),
         phi1=rows(cp.phi1), phi2=rows(cp.phi2), phi1_dot=rows(cp.phi1_dot),

@@ -87,6 +87,28 @@ def accuracy_status(problem: ForceProblem, x: np.ndarray, tol: float,
     return np.where(ok, Status.optimal.value, Status.inaccurate.value)
 
 
+def status_from_word(native: str) -> Status:
+    """Map a solver's native status word (OSQP, Clarabel, ECOS, SCS, proxqp, piqp) to ours.
+
+    Order matters: "primal infeasible inaccurate" / "AlmostPrimalInfeasible" are
+    infeasible_inaccurate, "solved inaccurate" / "close to optimal" inaccurate, never optimal.
+    """
+    w = native.lower().replace("_", " ")
+    infeasible = "infeasible" in w and "dual" not in w
+    rough = "inaccurate" in w or "almost" in w or "close to optimal" in w
+    if infeasible:
+        return Status.infeasible_inaccurate if rough else Status.infeasible
+    if rough:
+        return Status.inaccurate
+    if w in ("solved", "optimal") or w.endswith(" solved") and "not" not in w:
+        return Status.optimal
+    if "iteration" in w or "max iter" in w:
+        return Status.max_iterations
+    if "time" in w:
+        return Status.time_limit
+    return Status.failed
+
+
 class Timer:
     def __init__(self):
         self.total = 0.0

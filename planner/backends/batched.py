@@ -16,7 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from planner.allocation import ForceProblem, ForceSolution
-from planner.backends.base import Backend, Capabilities, accuracy_status
+from planner.backends.base import Backend, Capabilities, accuracy_status, status_from_word
 from planner.models import BackendOptions, Status
 
 
@@ -95,21 +95,7 @@ class BatchedOSQP(_Batched):
         t1 = time.perf_counter()
         res = solver.solve()
         t2 = time.perf_counter()
-        word = str(res.info.status).lower()
-        if word == "solved":
-            st = Status.optimal
-        elif "inaccurate" in word and "infeasible" in word:
-            st = Status.infeasible_inaccurate
-        elif "infeasible" in word and "dual" not in word:
-            st = Status.infeasible
-        elif "inaccurate" in word:
-            st = Status.inaccurate
-        elif "maximum iterations" in word:
-            st = Status.max_iterations
-        elif "time" in word:
-            st = Status.time_limit
-        else:
-            st = Status.failed
+        st = status_from_word(str(res.info.status))
         x = None if res.x is None or not np.all(np.isfinite(res.x)) else np.asarray(res.x)
         return x, st, int(res.info.iter), t1 - t0, t2 - t1
 

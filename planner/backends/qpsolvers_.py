@@ -19,15 +19,11 @@ import warnings
 import numpy as np
 
 from planner.allocation import ForceProblem, ForceSolution
-from planner.backends.base import Backend, Capabilities, accuracy_status
+from planner.backends.base import Backend, Capabilities, accuracy_status, status_from_word
 from planner.models import BackendOptions, Status
 
 WARM = {"osqp", "proxqp", "piqp", "daqp", "scs", "highs"}
 
-# Native statuses that mean primal infeasibility, per solver (lower-cased substrings).
-INFEASIBLE_WORDS = ("infeasible",)
-LIMIT_WORDS = ("max_iter", "maximum iterations", "max iter", "iteration")
-TIME_WORDS = ("time",)
 
 
 def _settings(solver: str, tol: float, options: BackendOptions) -> dict:
@@ -73,19 +69,6 @@ def _native_status(solver: str, extras: dict) -> str | None:
     if solver == "scs":
         return str(extras.get("status", "")) or None
     return None
-
-
-def _map(native: str) -> Status:
-    w = native.lower().replace("_", " ")
-    if any(k in w for k in INFEASIBLE_WORDS) and "dual" not in w:
-        return Status.infeasible
-    if "inaccurate" in w or "almost" in w or "close to optimal" in w:
-        return Status.inaccurate
-    if any(k.replace("_", " ") in w for k in LIMIT_WORDS):
-        return Status.max_iterations
-    if any(k in w for k in TIME_WORDS):
-        return Status.time_limit
-    return Status.failed
 
 
 class QpsolversBackend(Backend):
@@ -162,7 +145,7 @@ class QpsolversBackend(Backend):
             else:
                 native = _native_status(self.solver_name, extras)
                 if native is not None:
-                    st = _map(native)
+                    st = status_from_word(native)
                     if st is Status.inaccurate and sol.x is not None and np.all(np.isfinite(sol.x)):
                         out[i] = sol.x  # an inaccurate answer is kept, and said to be inaccurate
                 else:
