@@ -266,3 +266,20 @@ def test_allocation_reports_the_friction_model_and_its_conservatism():
     assert soc.friction_model == "soc" and soc.friction_conservatism == 0.0
     assert pyr.friction_model == "pyramid"
     assert abs(pyr.friction_conservatism - (1 - np.cos(np.pi / 6))) < 1e-15
+
+
+@pytest.mark.parametrize(("word", "status"), [
+    ("solved", "optimal"), ("Solved", "optimal"), ("PROXQP_SOLVED", "optimal"),
+    ("solved inaccurate", "inaccurate"), ("AlmostSolved", "inaccurate"),
+    ("Close to optimal solution found", "inaccurate"),
+    ("primal infeasible", "infeasible"), ("PrimalInfeasible", "infeasible"),
+    ("primal infeasible inaccurate", "infeasible_inaccurate"),
+    ("AlmostPrimalInfeasible", "infeasible_inaccurate"), ("dual infeasible", "failed"),
+    ("maximum iterations reached", "max_iterations"), ("MaxIterations", "max_iterations"),
+    ("run time limit reached", "time_limit"), ("MaxTime", "time_limit"),
+    ("unsolved", "failed"), ("NumericalError", "failed"),
+])
+def test_native_status_words_map_to_one_status_type(word, status):
+    from planner.backends.base import status_from_word
+
+    assert status_from_word(word).value == status

@@ -198,3 +198,32 @@ def test_per_sample_critical_force_and_its_rates():
     np.testing.assert_allclose(p.array("f_cc"), req["critical_force"], atol=1e-9)
     d = np.gradient(p.array("phi1"), p.array("t"), edge_order=2)
     np.testing.assert_allclose(p.array("phi1_dot")[5:-5], d[5:-5], atol=2e-3)
+
+
+def test_eq30_resultant_moment_from_spin_and_external_moment():
+    """m_r = I_O phi_O_ddot - w_m (Eq. (30) with Eq. (6)'s rotational row)."""
+    n = 41
+    t = np.linspace(0, 1, n)
+    w = 2 * np.pi
+    phi = 0.2 * np.sin(w * t)
+    req = {"object": {"mass": M, "inertia": 0.004}, "external_wrench": [0.0, 0.0, 0.03],
+           "trajectory": {"kind": "samples", "t": t.tolist(), "x": [0.2] * n, "y": [0.3] * n,
+                          "phi": phi.tolist()}}
+    p = planner.plan(req)
+    inner = slice(8, -8)  # away from the spline ends
+    expected = 0.004 * (-0.2 * w**2 * np.sin(w * t)) - 0.03
+    np.testing.assert_allclose(p.array("resultant_moment")[inner], expected[inner], atol=2e-4)
+    np.testing.assert_allclose(p.array("pose_ddot")[inner, 2], -0.2 * w**2 * np.sin(w * t)[inner],
+                               rtol=0, atol=0.05)
+
+
+def test_eq17_force_closure_fails_when_mu_is_below_the_grasp_angle():
+    """mu = 0.1 and f_cc^d = 1 N under a 4.2 N weight: the planned normals sit 64 deg off
+    e12, outside atan(0.1) = 5.7 deg, so Eq. (17) fails while the forces still lie on
+    the normals (the plan is valid, but not robust to disturbances, Figure 5(b))."""
+    p = planner.plan(_static_request((0, -9.81), fcc=1.0, mu=0.1))
+    assert not np.any(p.array("force_closure").astype(bool))
+    np.testing.assert_allclose(p.array("friction_margin"), np.arctan(0.1), atol=1e-12)
+    e12, phi1 = p.array("e12"), p.array("phi1")
+    angle = np.arccos(e12[:, 0] * np.cos(phi1) + e12[:, 1] * np.sin(phi1))
+    np.testing.assert_allclose(angle, np.arctan2(M * 9.81 / 2, 1.0), atol=1e-9)
