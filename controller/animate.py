@@ -207,6 +207,24 @@ _LEGACY_COLUMNS: dict[str, tuple[str, int | None]] = {
 }
 
 
+def documented_columns(raw: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A run's arrays (``Result.traj`` or trajectory.npz) by their documented column names.
+
+    Arrays that already carry the documented names pass through; today's layout is mapped
+    by :data:`_LEGACY_COLUMNS`. Arrays with no documented name (``y2_meas``, ...) are kept
+    under their own name.
+    """
+    if "x" in raw and "phi1" in raw:
+        return {k: np.asarray(v, dtype=float) for k, v in raw.items() if np.ndim(v) == 1}
+    cols = {k: np.asarray(v, dtype=float) for k, v in raw.items()
+            if np.ndim(v) == 1 and k not in _LEGACY_COLUMNS}
+    for name, (src, j) in _LEGACY_COLUMNS.items():
+        if src in raw:
+            v = np.asarray(raw[src], dtype=float)
+            cols[name] = v if j is None else v[:, j]
+    return cols
+
+
 def load_run(run_dir: Path | str) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Columns of a simulation output directory by their documented names, and its metrics.
 
@@ -223,15 +241,7 @@ def load_run(run_dir: Path | str) -> tuple[dict[str, np.ndarray], dict[str, Any]
         raise AnimationError(f"{run_dir}: no trajectory.npz (is this a `simulate` output "
                              f"directory?)")
     with np.load(npz) as data:
-        raw = {k: np.asarray(data[k]) for k in data.files}
-    if "x" in raw and "phi1" in raw:
-        cols = {k: v.astype(float) for k, v in raw.items() if v.ndim == 1}
-    else:
-        cols = {}
-        for name, (src, j) in _LEGACY_COLUMNS.items():
-            if src in raw:
-                v = raw[src].astype(float)
-                cols[name] = v if j is None else v[:, j]
+        cols = documented_columns({k: np.asarray(data[k]) for k in data.files})
     for k in ("t", "x", "y", "phi_o", "phi1", "phi2", "f1_x", "f1_y", "f2_x", "f2_y"):
         if k not in cols:
             raise AnimationError(f"{npz}: no column {k!r}")
@@ -314,7 +324,7 @@ def frame_times(t0: float, t1: float, fps: float, speed: float) -> np.ndarray:
     """Times shown by the frames [s]: ``t0 + k speed / fps``, k = 0 .. floor((t1-t0) fps/speed)."""
     if not (fps > 0 and speed > 0 and math.isfinite(fps) and math.isfinite(speed)):
         raise AnimationError(f"fps and speed must be positive numbers (got {fps}, {speed})")
-    n = int(math.floor((t1 - t0) * fps / speed + 1e-9)) + 1
+    n = math.floor((t1 - t0) * fps / speed + 1e-9) + 1
     return t0 + np.arange(n) * speed / fps
 
 
@@ -526,7 +536,7 @@ def render(scene: Scene, out_path: Path | str, fps: float = 25.0, speed: float =
         from tqdm import tqdm
 
         bar = tqdm(total=len(times), desc=f"animate {out_path.name}", unit="frame", leave=False)
-        callback = lambda i, n: bar.update(1)  # noqa: E731
+        callback = lambda i, n: bar.update(1)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     try:
         anim.save(out_path, writer=writer, dpi=dpi, progress_callback=callback)

@@ -45,8 +45,8 @@ def _error(msg: str) -> int:
 def cmd_animate(args) -> int:
     from controller.animate import AnimationError, animate_plan, animate_run
 
-    opts = dict(fps=args.fps, speed=args.speed, start=args.start, end=args.end, dpi=args.dpi,
-                progress=not args.no_progress)
+    opts = {"fps": args.fps, "speed": args.speed, "start": args.start, "end": args.end,
+            "dpi": args.dpi, "progress": not args.no_progress}
     src: Path = args.source
     try:
         if src.is_dir():

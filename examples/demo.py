@@ -12,59 +12,13 @@ import json
 import sys
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-import numpy as np
-
 import planner
+from controller.figures import plot_plan
 from planner.cli import _summary
 from planner.models import dump_plan_json
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "out"
-
-
-def plot_plan(plan, path: Path) -> None:
-    t = plan.array("t")
-    fig, ax = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
-    ax[0, 0].plot(t, plan.array("pose")[:, 0], label="x_O")
-    ax[0, 0].plot(t, plan.array("pose")[:, 1], label="y_O")
-    ax[0, 0].set_ylabel("object position [m]")
-    ax[0, 0].set_title("Desired object trajectory, Eq. (35)")
-    ax[0, 0].legend()
-    ax[0, 1].plot(t, plan.array("phi1"), label="phi1")
-    ax[0, 1].plot(t, plan.array("phi2") - np.pi, label="phi2 - pi")
-    ax[0, 1].set_ylabel("palm orientation [rad]")
-    ax[0, 1].set_title("Planned palm orientations, Eqs. (31)-(34)")
-    ax[0, 1].legend()
-    ax[1, 0].plot(t, plan.array("phi1_dot"), label="phi1_dot [rad/s]")
-    ax[1, 0].plot(t, plan.array("phi1_ddot"), label="phi1_ddot [rad/s^2]")
-    ax[1, 0].set_title("Feed-forward rates of phi1 (not in the 1992 planner)")
-    ax[1, 0].legend()
-    f1, f2 = plan.array("f1"), plan.array("f2")
-    ax[1, 1].plot(t, f1[:, 0], label="f1_x")
-    ax[1, 1].plot(t, f1[:, 1], label="f1_y")
-    ax[1, 1].plot(t, f2[:, 0], label="f2_x")
-    ax[1, 1].plot(t, f2[:, 1], label="f2_y")
-    ax[1, 1].set_ylabel("palm force on object [N]")
-    ax[1, 1].set_title("Contact forces")
-    ax[1, 1].legend(ncol=2)
-    ax[2, 0].plot(t, plan.array("f_cc"), label="f_cc, Eq. (19)")
-    ax[2, 0].plot(t, plan.array("f_cc_desired"), "--", label="f_cc^d")
-    ax[2, 0].set_ylabel("[N]")
-    ax[2, 0].set_xlabel("t [s]")
-    ax[2, 0].legend()
-    ax[2, 1].plot(t, np.degrees(plan.array("friction_angle1")), label="friction angle 1")
-    ax[2, 1].plot(t, np.degrees(plan.array("friction_angle2")), label="friction angle 2")
-    ax[2, 1].plot(t, np.degrees(plan.array("friction_margin")), label="friction margin")
-    ax[2, 1].set_ylabel("[deg]")
-    ax[2, 1].set_xlabel("t [s]")
-    ax[2, 1].legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def main() -> int:
@@ -74,7 +28,7 @@ def main() -> int:
     (OUT / "paper_plan.json").write_bytes(dump_plan_json(plan))
     print("== Plan of the paper's scenario (examples/paper.json) ==")
     print(_summary(plan))
-    plot_plan(plan, OUT / "paper_plan.png")
+    plot_plan(plan, OUT / "paper_plan.png", "examples/paper.json")
 
     excerpt = json.loads(json.dumps(request))
     excerpt["trajectory"]["duration"] = 1.0

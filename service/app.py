@@ -23,6 +23,7 @@ from fastapi import FastAPI
 from service import errors
 from service.body_limit import BodyLimitMiddleware
 from service.routes import allocations, backends, comparisons, health, plans
+from service.routes import viewer
 from service.settings import Settings
 
 DESCRIPTION = """\
@@ -71,7 +72,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.limiter = None
     errors.install(app)
     app.add_middleware(BodyLimitMiddleware, max_body_bytes=settings.max_body_bytes)
-    for module in (plans, allocations, comparisons, backends, health):
+    for module in (plans, allocations, comparisons, backends, health, viewer):
         app.include_router(module.router)
     return app
 

@@ -151,7 +151,7 @@ def short_run(tmp_path_factory):
 
 
 def test_run_scene_matches_the_simulated_state(short_run):
-    cols, metrics = load_run(short_run)
+    cols, _ = load_run(short_run)
     s = scene_from_run(short_run)
     assert s.radius == pytest.approx(0.11, abs=1e-9)  # from the arms' kinematics
     assert s.mu == pytest.approx(0.5, abs=1e-12)

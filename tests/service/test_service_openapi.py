@@ -15,6 +15,7 @@ OPERATION_IDS = {
     ("get", "/v1/backends"): "listBackends",
     ("get", "/healthz"): "getHealth",
     ("get", "/readyz"): "getReadiness",
+    ("get", "/viewer"): "getViewer",  # service/routes/viewer.py (issue 12)
 }
 
 

@@ -1,0 +1,185 @@
+"""GET /viewer in a real headless chromium, served by a real uvicorn on 127.0.0.1.
+
+The page loads with no network but loopback, plans the paper's scenario with a POST of
+its own, plays it, draws the ball where Eq. (35) puts it (x_O = 0 at t = 0, 0.4 m at
+t = 2 s), changes its canvas between two slider positions, draws the arms with the same
+inverse kinematics as controller/animate.py, and logs no console error. A screenshot is
+written to out/viewer.png.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+from viewer_chromium import CHROMIUM, Chromium
+
+import planner
+from controller.animate import BALL_COLOUR, scene_from_plan
+from controller.arms import System
+from service.app import create_app
+
+ROOT = Path(__file__).resolve().parents[2]
+BIN = Path(sys.executable).parent
+BALL_RGB = [int(BALL_COLOUR[i:i + 2], 16) for i in (1, 3, 5)]
+pytestmark = pytest.mark.xdist_group("viewer")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server():
+    port = _free_port()
+    proc = subprocess.Popen(
+        [str(BIN / "rolling-contacts"), "serve", "--host", "127.0.0.1", "--port", str(port),
+         "--log-level", "warning"],
+        env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            if proc.poll() is not None:
+                pytest.fail(f"server exited: {proc.stdout.read().decode()[-2000:]}")
+            try:
+                if httpx.get(f"{url}/readyz", timeout=1).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            if time.monotonic() > deadline:
+                pytest.fail("server not ready after 60 s")
+            time.sleep(0.1)
+        yield url
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
+@pytest.fixture(scope="module")
+def page(server):
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"{CHROMIUM} is missing: install Debian's chromium (.ci/run does)")
+    browser = Chromium()
+    try:
+        for domain in ("Runtime", "Log", "Network", "Page"):
+            browser.send(f"{domain}.enable")
+        browser.send("Page.navigate", url=f"{server}/viewer")
+        browser.wait_for("window.viewer !== undefined && (viewer.loaded || viewer.error)")
+        yield browser
+    finally:
+        browser.close()
+
+
+def _canvas(page) -> str:
+    return page.evaluate("document.getElementById('scene').toDataURL()")
+
+
+def _pixel(page, x: float, y: float) -> list[int]:
+    """RGB of the scene canvas at the world point (x, y) [m]."""
+    return page.evaluate(
+        f"(() => {{ const p = viewer.worldToCanvas({x}, {y}); return Array.from("
+        f"document.getElementById('scene').getContext('2d')"
+        f".getImageData(Math.round(p[0]), Math.round(p[1]), 1, 1).data).slice(0, 3); }})()")
+
+
+def _slide(page, k: int) -> None:
+    page.evaluate(f"(() => {{ const s = document.getElementById('slider'); s.value = '{k}';"
+                  f" s.dispatchEvent(new Event('input')); }})()")
+
+
+def test_viewer_plays_the_paper_plan_offline(page, server):
+    assert page.evaluate("viewer.error") is None
+    assert page.evaluate("viewer.samples") == 8001
+    # play: the cursor moves on its own, then pause stops it
+    page.evaluate("viewer.play()")
+    page.wait_for("viewer.index > 150", timeout=30)
+    page.evaluate("viewer.pause()")
+    assert page.evaluate("viewer.playing") is False
+    # two slider positions draw different pictures, the ball where Eq. (35) puts it
+    _slide(page, 0)
+    at_0 = _canvas(page)
+    assert "t = 0.000 s" in page.evaluate("document.getElementById('status').textContent")
+    top = 0.3 + 0.08  # a point inside the ball's upper half, clear of cones and arrows
+    assert _pixel(page, 0.0, top) == BALL_RGB
+    assert _pixel(page, 0.4, top) != BALL_RGB
+    _slide(page, 2000)
+    at_2 = _canvas(page)
+    assert at_2 != at_0
+    status = page.evaluate("document.getElementById('status').textContent")
+    assert "t = 2.000 s" in status and "status ok" in status
+    assert _pixel(page, 0.4, top) == BALL_RGB
+    assert _pixel(page, 0.0, top) != BALL_RGB
+    # nothing but the page's own server was asked for anything
+    urls = page.requested_urls()
+    assert f"{server}/viewer" in urls and f"{server}/v1/plans" in urls
+    foreign = [u for u in urls if not u.startswith((server, "data:", "blob:"))]
+    assert foreign == []
+    page.screenshot(ROOT / "out" / "viewer.png")
+    assert page.console_errors() == []
+
+
+def test_viewer_arms_match_the_python_kinematics(page):
+    """Table 1 geometry and the inverse kinematics of the page agree with controller/."""
+    system = System()
+    arms = page.evaluate("viewer.ARMS")
+    for js, arm in zip(arms, (system.arm1, system.arm2)):
+        assert js["base"] == list(arm.base) and js["lengths"] == list(arm.lengths)
+    from controller.simulate import BRANCHES
+
+    assert [a["branch"] for a in arms] == list(BRANCHES)
+    assert page.evaluate("viewer.PALM_HALF_LENGTH") == system.palm_half_length
+    scene = scene_from_plan(planner.plan(json.loads((ROOT / "examples" / "paper.json")
+                                                    .read_text())))
+    for k in (0, 2000, 5555, 8000):
+        np.testing.assert_allclose(page.evaluate(f"viewer.theta(0, {k})"), scene.theta1[k],
+                                   atol=1e-9)
+        np.testing.assert_allclose(page.evaluate(f"viewer.theta(1, {k})"), scene.theta2[k],
+                                   atol=1e-9)
+
+
+def test_viewer_says_what_is_wrong_with_bad_input(page):
+    assert page.evaluate("viewer.load({status: 'optimal'}, 'bad.json')") is False
+    text = page.evaluate("document.getElementById('status').textContent")
+    assert 'plan has no field "t"' in text
+    bad = {"object": {"mass": -1.0}, "trajectory": {"kind": "sinusoid"}}
+    assert page.evaluate(f"viewer.postRequest({json.dumps(bad)}, 'bad request')") is False
+    text = page.evaluate("document.getElementById('status').textContent")
+    assert text.startswith("POST /v1/plans:") and "object" in text
+    # the plan shown before is still there and playable
+    assert page.evaluate("viewer.samples") == 8001
+    errors = [e for e in page.console_errors() if "422" not in e]  # the failed POST's own log
+    assert errors == []
+
+
+def test_viewer_is_in_the_openapi_as_html():
+    app = create_app()
+    with TestClient(app) as client:
+        spec = client.get("/openapi.json").json()
+        op = spec["paths"]["/viewer"]["get"]
+        assert op["operationId"] == "getViewer"
+        assert list(op["responses"]["200"]["content"]) == ["text/html"]
+        r = client.get("/viewer")
+        assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
+        assert "/viewer/viewer.js" in r.text and "http" not in r.text.split("<body>")[1]
+        for name, kind in (("viewer.js", "text/javascript"), ("viewer.css", "text/css")):
+            r = client.get(f"/viewer/{name}")
+            assert r.status_code == 200 and r.headers["content-type"].startswith(kind)
+        assert client.get("/viewer/paper-request.json").json()["trajectory"]["period"] == 4.0
+        r = client.get("/viewer/secret.txt")
+        assert r.status_code == 404 and r.json()["error"]["code"] == "not_found"
+        assert not any(p.startswith("/viewer/") for p in spec["paths"])
