@@ -136,7 +136,7 @@ def _circle_radius(pose: np.ndarray, contact1: np.ndarray, contact2: np.ndarray)
     spread = float(d.max() - d.min())
     if not np.isfinite(R) or R <= 0 or spread > 1e-6 * max(R, 1.0):
         raise AnimationError(
-            f"contacts lie {d.min():.4f} to {d.max():.4f} m from the object's centre: only a "
+            f"contacts lie {d.min():.6f} to {d.max():.6f} m from the object's centre: only a "
             f"circle can be drawn (give a plan of a circle, or one with theta1/theta2)")
     return R
 
@@ -535,7 +535,8 @@ def render(scene: Scene, out_path: Path | str, fps: float = 25.0, speed: float =
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(times), desc=f"animate {out_path.name}", unit="frame", leave=False)
+        bar = tqdm(total=len(times), desc=f"animate {out_path.name}", unit="frame", leave=False,
+                   mininterval=0.5)
         callback = lambda i, n: bar.update(1)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     try:

@@ -2,7 +2,7 @@
 
 Plans examples/paper.json (Eq. (35), T_m = 4 s, y_O = 0.3 m, f_cc^d = 10 N),
 compares the installed force-allocation backends on a one-second excerpt, draws
-the plan, and runs the closed-loop simulation of Section 5.1 with and without
+and animates the plan, and runs the closed-loop simulation of Section 5.1 with and without
 feed-forward of the planned palm rates. Everything lands in out/.
 """
 
@@ -29,6 +29,11 @@ def main() -> int:
     print("== Plan of the paper's scenario (examples/paper.json) ==")
     print(_summary(plan))
     plot_plan(plan, OUT / "paper_plan.png", "examples/paper.json")
+    from controller.animate import animate_plan, animate_run
+
+    info = animate_plan(plan, OUT / "paper_plan.mp4", title="paper scenario plan "
+                        "(examples/paper.json): Eq. (35), T_m = 4 s, f_cc^d = 10 N, mu = 0.5")
+    print(f"animation {info.path.name}: {info.frames} frames, {info.duration:.2f} s")
 
     excerpt = json.loads(json.dumps(request))
     excerpt["trajectory"]["duration"] = 1.0
@@ -59,9 +64,12 @@ def main() -> int:
               f"max phi error after 1 s {m['max_phi_error_after_1s_rad']:.2e} rad; "
               f"slip {m['slip_events']}, separation {m['separation_events']}; "
               f"{m['realtime_ratio']:.2f}x real time")
+    info = animate_run(OUT / "paper_sim", OUT / "paper_sim" / "animation.mp4")
+    print(f"  animation paper_sim/{info.path.name}: {info.frames} frames, {info.duration:.2f} s")
     ratio = rows[0][1]["max_phi_error_after_1s_rad"] / rows[1][1]["max_phi_error_after_1s_rad"]
     print(f"  feed-forward of the planned phi rates cuts the phi lag of Figure 8 {ratio:.0f}x")
-    print(f"\nResults in {OUT}/ : paper_plan.json, paper_plan.png, paper_compare.json,\n"
+    print(f"\nResults in {OUT}/ : paper_plan.json, paper_plan.png, paper_plan.mp4, "
+          f"paper_compare.json,\n"
           f"  paper_sim/ (Figures 7-9 without phi feed-forward, as in the paper),\n"
           f"  paper_sim_feedforward/ (the same with the planned phi rates fed forward)")
     return 0

@@ -128,6 +128,22 @@ def test_palms_touch_the_ball_at_the_planned_orientation(paper_scene, paper_plan
             assert float(n @ (s.pose[k, :2] - E)) == pytest.approx(s.radius, abs=1e-12)
 
 
+def test_plan_joint_angles_are_used_when_present(paper_plan):
+    """A plan that carries theta1/theta2 (N x 3 rad) is drawn from them, not re-solved."""
+    from planner.models import dump_plan_json
+
+    doc = json.loads(dump_plan_json(paper_plan))
+    n = len(doc["t"])
+    doc["theta1"] = np.tile([2.0, -1.0, -0.8], (n, 1)).tolist()
+    doc["theta2"] = np.tile([1.5, 1.0, 0.6], (n, 1)).tolist()
+    s = scene_from_plan(doc)
+    np.testing.assert_array_equal(s.theta1[7], [2.0, -1.0, -0.8])
+    d = Drawing(s, dpi=40)
+    d.show(1.0)
+    np.testing.assert_allclose(np.column_stack(d.links[1].get_data())[3],
+                               points_numeric([1.5, 1.0, 0.6], s.arm2)[3])
+
+
 def test_force_outside_its_cone_turns_the_cone_red(paper_scene):
     cone = math.atan(paper_scene.mu)
     assert cone == pytest.approx(math.atan(0.5), abs=1e-12)

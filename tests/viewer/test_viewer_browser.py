@@ -166,6 +166,43 @@ def test_viewer_says_what_is_wrong_with_bad_input(page):
     assert errors == []
 
 
+def _open_file(page, path: Path) -> None:
+    """Choose a file in the page's file input, as a user does (fires its change event)."""
+    root = page.send("DOM.getDocument")["root"]["nodeId"]
+    node = page.send("DOM.querySelector", nodeId=root, selector="#file")["nodeId"]
+    page.send("DOM.setFileInputFiles", nodeId=node, files=[str(path)])
+
+
+def test_viewer_opens_plan_and_request_files(page, tmp_path):
+    """A plan file is shown as it is (its own theta1/theta2 drive the arms when present);
+    a request file is planned by the page's POST."""
+    from planner.models import dump_plan_json
+
+    request = json.loads((ROOT / "examples" / "paper.json").read_text())
+    request["trajectory"].update(duration=0.5, rate=100.0)
+    plan = planner.plan(request)
+    doc = json.loads(dump_plan_json(plan))
+    scene = scene_from_plan(plan)
+    doc["theta1"], doc["theta2"] = scene.theta1.tolist(), scene.theta2.tolist()
+    (tmp_path / "short_plan.json").write_text(json.dumps(doc))
+    _open_file(page, tmp_path / "short_plan.json")
+    page.wait_for("viewer.source === 'short_plan.json'")
+    assert page.evaluate("viewer.samples") == 51
+    assert page.evaluate("viewer.arms") == "from the plan's joint angles"
+    np.testing.assert_allclose(page.evaluate("viewer.theta(1, 50)"), scene.theta2[50])
+    request["trajectory"]["duration"] = 1.0
+    (tmp_path / "request.json").write_text(json.dumps(request))
+    _open_file(page, tmp_path / "request.json")
+    page.wait_for("viewer.source === 'request.json'")
+    assert page.evaluate("viewer.samples") == 101
+    assert page.evaluate("viewer.arms") == "by inverse kinematics"
+    (tmp_path / "notes.json").write_text("not json")
+    _open_file(page, tmp_path / "notes.json")
+    page.wait_for("document.getElementById('status').textContent.includes('is not JSON')")
+    assert page.evaluate("viewer.samples") == 101
+    assert [e for e in page.console_errors() if "422" not in e] == []
+
+
 def test_viewer_is_in_the_openapi_as_html():
     app = create_app()
     with TestClient(app) as client:

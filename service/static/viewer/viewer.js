@@ -399,6 +399,8 @@
     get index() { return state.k; },
     get playing() { return state.playing; },
     get samples() { return state.plan ? state.plan.n : 0; },
+    get arms() { return state.plan ? state.plan.arms : null; },
+    get source() { return state.source; },
     show, play, pause, load, loadPaper, postRequest, ARMS, PALM_HALF_LENGTH,
     theta: (i, k) => state.plan.theta[i][k],
     worldToCanvas: (x, y) => state.plan.view.toPx([x, y]),
