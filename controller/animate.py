@@ -37,7 +37,7 @@ import numpy as np
 from controller.arms import ArmParams, System, points_numeric
 
 #: Colour of the ball's face; unique in the drawing so its pixels can be found again.
-BALL_COLOUR = "#f2b134"
+BALL_COLOUR = "#d5dde8"
 
 
 class AnimationError(ValueError):
@@ -378,15 +378,15 @@ class Drawing:
             ax.add_patch(self.ghost_ball)
             (self.ghost_contacts,) = ax.plot([], [], "o", mfc="none", mec="0.2", ms=7,
                                              zorder=9)
-        self.ball = Circle((0, 0), s.radius, fc=BALL_COLOUR, ec="#7a5410", lw=1.2, zorder=3)
+        self.ball = Circle((0, 0), s.radius, fc=BALL_COLOUR, ec="#4a5566", lw=1.2, zorder=3)
         ax.add_patch(self.ball)
-        (self.mark,) = ax.plot([], [], color="#7a5410", lw=2.0, marker="o", markevery=[1], ms=5,
+        (self.mark,) = ax.plot([], [], color="#4a5566", lw=2.0, marker="o", markevery=[1], ms=5,
                                zorder=4)
         self.links = [ax.plot([], [], "-o", color=c, lw=4, ms=5, mfc="white", zorder=5)[0]
                       for c in ("#2f6db5", "#8a3ab9")]
         self.palms = [ax.plot([], [], color="k", lw=5, solid_capstyle="butt", zorder=6)[0]
                       for _ in range(2)]
-        self.cones = [Polygon(np.zeros((3, 2)), closed=True, alpha=0.3, lw=1.2, zorder=7)
+        self.cones = [Polygon(np.zeros((3, 2)), closed=True, lw=1.5, zorder=7)
                       for _ in range(2)]
         for c in self.cones:
             ax.add_patch(c)
@@ -401,11 +401,11 @@ class Drawing:
         handles = [Line2D([], [], ls="--", color="0.45", label="desired path of the centre"),
                    Line2D([], [], color="#c0392b", lw=2,
                           label=f"contact force (1 N = {1e3 * self.force_scale:.1f} mm)"),
-                   Polygon(np.zeros((3, 2)), fc=margin_colour(self.cone, self.cone), alpha=0.5,
+                   Polygon(np.zeros((3, 2)), fc=margin_colour(self.cone, self.cone), alpha=0.6,
                            label=f"friction cone, atan(mu) = {math.degrees(self.cone):.1f} deg"),
-                   Polygon(np.zeros((3, 2)), fc=margin_colour(-1, 1), alpha=0.5,
+                   Polygon(np.zeros((3, 2)), fc=margin_colour(-1, 1), alpha=0.6,
                            label="force outside its cone"),
-                   Line2D([], [], color="#7a5410", label="ball and its rotation mark")]
+                   Line2D([], [], color="#4a5566", label="ball and its rotation mark")]
         if s.ghost_pose is not None:
             handles.append(Line2D([], [], ls=":", marker="o", mfc="none", color="0.35",
                                   label="planned ball and contacts"))
@@ -443,7 +443,7 @@ class Drawing:
             edges = [P + L * (math.cos(a) * n + math.sin(a) * tang) for a in (-self.cone, self.cone)]
             self.cones[i].set_xy(np.array([P, edges[0], edges[1]]))
             col = margin_colour(margins[i], self.cone)
-            self.cones[i].set_facecolor(col)
+            self.cones[i].set_facecolor((*col[:3], 0.45))
             self.cones[i].set_edgecolor(col)
             d = self.force_scale * f
             self.arrows[i].set_data(x=P[0], y=P[1], dx=d[0], dy=d[1])

@@ -53,10 +53,17 @@ def paper_scene(paper_plan):
 def ball_in_image(img: np.ndarray, drawing: Drawing) -> tuple[np.ndarray, float]:
     """Centre [m] and radius [m] of the ball found by its face colour in a rendered frame.
 
-    A circle is fitted (algebraic least squares) to the left and right ends of the ball's
-    pixel rows in its upper quarter, above the contacts, cones, arrows and rotation mark.
+    The largest patch of the ball's colour is its face; a circle is fitted (algebraic least
+    squares) to the left and right ends of its pixel rows in its upper quarter, above the
+    contacts, cones, arrows and rotation mark.
     """
-    mask = np.all(np.abs(img[..., :3].astype(int) - BALL_RGB) <= 24, axis=-1)
+    from scipy import ndimage
+
+    mask = np.all(np.abs(img[..., :3].astype(int) - BALL_RGB) <= 12, axis=-1)
+    labels, n = ndimage.label(mask)
+    assert n > 0, "ball colour not found in the frame"
+    sizes = ndimage.sum(mask, labels, range(1, n + 1))
+    mask = labels == 1 + int(np.argmax(sizes))  # the ball's face: the largest patch of its colour
     rows = np.nonzero(mask.any(axis=1))[0]
     assert len(rows) > 20, "ball colour not found in the frame"
     top, bottom = rows.min(), rows.max()

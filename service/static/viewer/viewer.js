@@ -15,7 +15,7 @@
     { base: [0.4, 0.0], lengths: [0.203, 0.203, 0.063], branch: 1 },
   ];
   const PALM_HALF_LENGTH = 0.075; // [m]
-  const BALL_COLOUR = "#f2b134";
+  const BALL_COLOUR = "#d5dde8"; // controller/animate.py BALL_COLOUR
 
   const $ = (id) => document.getElementById(id);
   const scene = $("scene"), plots = $("plots"), slider = $("slider"), playBtn = $("play");
@@ -147,11 +147,11 @@
     // ball and its rotation mark (a diameter at phi_O, dot at its phi_O end)
     const [x, y, phiO] = d.pose[k], c = toPx([x, y]);
     g.beginPath(); g.arc(c[0], c[1], d.R * scale, 0, 2 * Math.PI);
-    g.fillStyle = BALL_COLOUR; g.fill(); g.strokeStyle = "#7a5410"; g.lineWidth = 1.5; g.stroke();
+    g.fillStyle = BALL_COLOUR; g.fill(); g.strokeStyle = "#4a5566"; g.lineWidth = 1.5; g.stroke();
     const u = [d.R * Math.cos(phiO), d.R * Math.sin(phiO)];
-    line([[x - u[0], y - u[1]], [x + u[0], y + u[1]]], "#7a5410", 2);
+    line([[x - u[0], y - u[1]], [x + u[0], y + u[1]]], "#4a5566", 2);
     const m = toPx([x + u[0], y + u[1]]);
-    g.beginPath(); g.arc(m[0], m[1], 3, 0, 2 * Math.PI); g.fillStyle = "#7a5410"; g.fill();
+    g.beginPath(); g.arc(m[0], m[1], 3, 0, 2 * Math.PI); g.fillStyle = "#4a5566"; g.fill();
     const fmax = d.fmax || (d.fmax = Math.max(1e-9, ...["f1", "f2"].flatMap((f) =>
       plan[f].map((v) => Math.hypot(v[0], v[1])))));
     const fscale = 0.8 * d.R / fmax;
@@ -177,8 +177,8 @@
                            P[1] + L * (Math.cos(a) * n[1] + Math.sin(a) * tg[1])];
       const tri = [P, edge(-d.cone), edge(d.cone)].map(toPx);
       g.beginPath(); g.moveTo(...tri[0]); g.lineTo(...tri[1]); g.lineTo(...tri[2]); g.closePath();
-      g.globalAlpha = 0.3; g.fillStyle = col; g.fill(); g.globalAlpha = 1;
-      g.strokeStyle = col; g.lineWidth = 1.2; g.stroke();
+      g.globalAlpha = 0.45; g.fillStyle = col; g.fill(); g.globalAlpha = 1;
+      g.strokeStyle = col; g.lineWidth = 1.5; g.stroke();
       // force arrow from the contact point
       const a = toPx(P), b = toPx([P[0] + fscale * f[0], P[1] + fscale * f[1]]);
       const ang = Math.atan2(b[1] - a[1], b[0] - a[0]), h = 10;
@@ -284,7 +284,7 @@
     slider.value = String(k);
     const margins = drawScene(d, k);
     drawPlots(d, k);
-    const p = d.plan, deg = (r) => (r * 180 / Math.PI).toFixed(2);
+    const p = d.plan, deg = (r) => (r * 180 / Math.PI).toFixed(2).replace(/^-(0\.0+)$/, "$1");
     const status = Array.isArray(p.sample_status) ? p.sample_status[k] : "-";
     setStatus(`t = ${d.t[k].toFixed(3)} s  sample ${k}/${d.n - 1}  status ${status}  ` +
               `f_cc ${p.f_cc[k].toFixed(3)} N  friction angles ${deg(p.friction_angle1[k])}, ` +
