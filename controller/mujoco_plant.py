@@ -30,7 +30,7 @@ controller's model re-estimated from the measured d_i every tick.
 from __future__ import annotations
 
 import contextlib
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -300,28 +300,49 @@ class MujocoPlant:
 # ------------------------------------------------------------------- closed loop
 
 
+@dataclass(frozen=True)
+class Sensing:
+    """What the controller measures on the MuJoCo plant, every tick.
+
+    contacts: re-estimate the model's contact constants from the palms' contact
+        coordinates d_i, ``c_i = d_i - R (phi_O - phi_i)`` (Section 2.3), so the
+        model's arm configuration follows contacts that creep.
+    sensors: tactile sensors that turn the true d_i into readings (quantised,
+        noisy: :func:`controller.sensing.table1_sensors`), or None for exact d_i.
+    estimate_pose: the object pose the controller sees comes from the encoders
+        and the readings (:func:`controller.sensing.estimate_pose`, Section 5.2)
+        instead of MuJoCo's true ball pose; implies ``contacts``.
+    seed: seed of the sensors' noise.
+    """
+
+    contacts: bool = True
+    sensors: tuple | None = None
+    estimate_pose: bool = False
+    seed: int = 0
+
+
 @contextlib.contextmanager
-def _mujoco_in_simulate(settings: ContactSettings | None, tactile: bool,
-                        slip_speed: float = SLIP_SPEED, tactile_read=None):
-    """Make ``controller.simulate.run`` use MujocoPlant (and, optionally, tactile contacts).
+def _mujoco_in_simulate(settings: ContactSettings | None, sensing: Sensing | None,
+                        slip_speed: float = SLIP_SPEED):
+    """Make ``controller.simulate.run`` use MujocoPlant (and, optionally, the palms' sensing).
 
     The adapter the loop needs until ``simulate.run`` takes a plant factory: for
     the duration of the call, the module's ``Plant`` name is a factory of
-    MujocoPlant, and with ``tactile`` its ``NonlinearController`` is a subclass
-    that, every tick, sets its model's contact constants from the contact
-    coordinates d_i measured on the palms: ``c_i = d_i - R (phi_O - phi_i)``
-    (Section 2.3), so the model's arm configuration follows the contacts.
-    ``tactile_read`` maps the true d_i (2,) to what the sensor reports
-    (default: exact).
+    MujocoPlant, and with ``sensing`` its ``NonlinearController`` is a subclass
+    that, every tick, reads the palms (:class:`Sensing`) before computing the
+    control. The dict it yields collects the plant, the controller and, with
+    ``estimate_pose``, the estimated poses (``estimates``, one (5,) per tick).
     """
     import controller.simulate as sim
     from controller.control import NonlinearController
+    from controller.sensing import estimate_pose
 
     for name in ("Plant", "NonlinearController", "run"):
         if not hasattr(sim, name):
             raise RuntimeError(f"controller.simulate has no {name!r}: wire MujocoPlant in "
                                "through the simulator's plant argument instead")
-    made: dict = {}
+    made: dict = {"estimates": []}
+    rng = np.random.default_rng(sensing.seed if sensing else 0)
 
     def plant_factory(system, c, coulomb=None, eps=0.01, baumgarte=0.0):
         plant = MujocoPlant(system, c, coulomb=coulomb, eps=eps, settings=settings,
@@ -329,49 +350,75 @@ def _mujoco_in_simulate(settings: ContactSettings | None, tactile: bool,
         made["plant"] = plant
         return plant
 
-    class TactileController(NonlinearController):
+    class SensingController(NonlinearController):
         def __init__(self, *args, **kwargs):
             super().__init__(*args, **kwargs)
+            self.c0 = self.model.c.copy()
             made["controller"] = self
 
         def __call__(self, zeta, zeta_dot, tau, ref, y2_measured=None, t=None, dt=0.0):
-            d = made["plant"].tactile()
-            if tactile_read is not None:
-                d = tactile_read(d)
+            plant = made["plant"]
+            d = plant.tactile()
             ok = np.isfinite(d)
+            if sensing.sensors is not None:
+                d = np.array([s.read(x, rng) if f else np.nan
+                              for s, x, f in zip(sensing.sensors, d, ok)])
             R = self.model.system.ball.radius
-            c = d - R * (zeta[2] - np.asarray(zeta[3:5]))  # d_i = R (phi_O - phi_i) + c_i
-            self.model.c = np.where(ok, c, self.model.c)
+            if sensing.estimate_pose and np.all(ok):
+                sysm = self.model.system
+                est = estimate_pose(plant.data.qpos[:6], d, (sysm.arm1, sysm.arm2), R, self.c0)
+                zeta = est.zeta
+                self.model.c = est.c
+                made["estimates"].append(est.zeta)
+            else:  # also before the first step, when the palms have not been read yet
+                if sensing.estimate_pose:
+                    made["estimates"].append(np.full(5, np.nan))
+                c = d - R * (zeta[2] - np.asarray(zeta[3:5]))  # d_i = R (phi_O - phi_i) + c_i
+                self.model.c = np.where(ok, c, self.model.c)
             return super().__call__(zeta, zeta_dot, tau, ref, y2_measured=y2_measured, t=t,
                                     dt=dt)
 
     saved = (sim.Plant, sim.NonlinearController)
     sim.Plant = plant_factory
-    if tactile:
-        sim.NonlinearController = TactileController
+    if sensing is not None:
+        sim.NonlinearController = SensingController
     try:
         yield made
     finally:
         sim.Plant, sim.NonlinearController = saved
 
 
-def run_on_mujoco(scenario, *, tactile: bool = False, settings: ContactSettings | None = None,
-                  slip_speed: float = SLIP_SPEED, plan_source=None, progress: bool = False,
-                  tactile_read=None):
+def run_on_mujoco(scenario, *, tactile: bool = False, sensing: Sensing | None = None,
+                  settings: ContactSettings | None = None, slip_speed: float = SLIP_SPEED,
+                  plan_source=None, progress: bool = False):
     """Run ``controller.simulate.run(scenario)`` with MuJoCo as the plant.
 
-    Returns simulate's Result, its metrics extended by :meth:`MujocoPlant.diagnostics`
-    and ``plant = "mujoco"``, ``tactile_contacts``. Slip events in the metrics
-    are MuJoCo's (contact-point speed above ``slip_speed``).
+    ``tactile=True`` is ``sensing=Sensing()`` (exact contact coordinates, contact
+    constants re-estimated every tick). Returns simulate's Result, its metrics
+    extended by :meth:`MujocoPlant.diagnostics`, ``plant = "mujoco"``,
+    ``tactile_contacts``, ``pose_estimated`` and, with ``estimate_pose``, the
+    largest error of the estimated pose after 1 s. Slip events in the metrics are
+    MuJoCo's (contact-point speed above ``slip_speed``).
     """
     import controller.simulate as sim
 
-    with _mujoco_in_simulate(settings, tactile, slip_speed, tactile_read) as made:
+    if tactile and sensing is None:
+        sensing = Sensing()
+    with _mujoco_in_simulate(settings, sensing, slip_speed) as made:
         result = sim.run(scenario, plan_source, progress=progress)
     plant = made["plant"]
-    result.metrics.update(plant.diagnostics())
-    result.metrics.update(plant="mujoco", tactile_contacts=bool(tactile),
-                          slip_speed_threshold_m_s=float(slip_speed))
+    m = result.metrics
+    m.update(plant.diagnostics())
+    m.update(plant="mujoco", tactile_contacts=sensing is not None,
+             pose_estimated=bool(sensing and sensing.estimate_pose),
+             slip_speed_threshold_m_s=float(slip_speed))
+    if made["estimates"]:  # one per tick; NaN where the palms could not be read
+        est = np.asarray(made["estimates"])
+        err = np.abs(est[:, :2] - result.traj["zeta"][:, :2])[result.traj["t"] >= 1.0]
+        if len(err) and np.any(np.isfinite(err)):
+            m["max_abs_estimate_error_after_1s_x_m"] = float(np.nanmax(err[:, 0]))
+            m["max_abs_estimate_error_after_1s_y_m"] = float(np.nanmax(err[:, 1]))
+        result.traj["zeta_estimated"] = est
     return result
 
 

@@ -102,10 +102,10 @@ def test_tactile_contacts_follow_mujoco_contacts():
     d_i as MuJoCo's contacts put them on the palms at the last control instant.
     """
     import controller.simulate as sim
-    from controller.mujoco_plant import _mujoco_in_simulate
+    from controller.mujoco_plant import Sensing, _mujoco_in_simulate
 
     sc = replace(preset("paper"), duration=0.3)
-    with _mujoco_in_simulate(None, tactile=True) as made:
+    with _mujoco_in_simulate(None, Sensing()) as made:
         res = sim.run(sc, progress=False)
     assert sim.Plant is Plant  # the adapter is undone
     z, d = res.traj["zeta"][-1], res.traj["d"][-1]
@@ -129,3 +129,23 @@ def test_impratio_stiffens_friction_against_creep(grasp):
         assert plant.events.count("slip") == 0
     assert np.all(creep[1.0] > 1e-6)  # measured 3.2e-6 m over 0.1 s
     assert np.all(creep[10.0] < 0.2 * creep[1.0])
+
+
+def test_table1_tactile_sensors_and_pose_estimate_close_the_loop_on_mujoco():
+    """Section 5.2's sensing on MuJoCo: the pose from encoders and quantised tactile readings.
+
+    The estimate errs by the readings' quantisation (half a count of 5.1e-5 m on
+    each palm, so at most that on the centre); the controller holds the ball on it.
+    """
+    from controller.mujoco_plant import Sensing
+    from controller.sensing import TABLE1_TACTILE_GAIN, table1_sensors
+
+    sc = replace(preset("paper"), duration=0.3)
+    res = run_on_mujoco(sc, sensing=Sensing(sensors=table1_sensors(), estimate_pose=True))
+    m = res.metrics
+    assert m["pose_estimated"] and m["slip_events"] == 0 and m["separation_events"] == 0
+    est, true = res.traj["zeta_estimated"], res.traj["zeta"]
+    assert est.shape == true.shape and np.all(np.isnan(est[0]))  # t = 0: palms not yet read
+    err = np.linalg.norm(est[1:, :2] - true[1:, :2], axis=1)
+    assert 0 < err.max() <= max(TABLE1_TACTILE_GAIN) / 2 + 1e-6  # + soft-contact penetration
+    np.testing.assert_allclose(est[1:, 3:], true[1:, 3:], atol=1e-12)  # palms from encoders

@@ -1,0 +1,150 @@
+"""The paper's sensing (Section 5.2, Table 1): palm tactile sensors and the object pose from them.
+
+In the experiment of Paljug, Yun, Kumar 1992 the object's position and
+orientation are not measured: "they are estimated from the joint encoder
+readings *and* the measurements of the contact location from the tactile
+sensor" (Section 5.3). This module gives both halves.
+
+:class:`TactileSensor` -- a linear tactile strip along each palm (Interlink),
+read through an ADC: the contact coordinate ``d_i`` [m] (from the palm centre
+along ``t_i``) is ``gain * count + offset``, with Table 1's gain and offset
+per robot. Table 1 prints the units as "mm/DAC" and "mm"; read literally a
+count would be 5e-5 mm and a 12-bit range 0.2 um, so they are read as m per
+count and m: a 12-bit range of 0.209 m, the width of a palm. The count is the
+rounded (quantised) reading plus Gaussian noise, clipped to the ADC's range;
+the paper gives no noise figure ("very noisy"), so it is a parameter [m].
+
+:func:`estimate_pose` -- the object pose from the encoders and the two tactile
+readings (Section 2.3's geometry): palm i's frame ``(E_i, n_i, t_i, phi_i)``
+from the joint angles, the contact point ``P_i = E_i + d_i t_i`` on the palm,
+the centre ``r_O = P_i + R n_i`` (averaged over the two palms), and the
+orientation from rolling, ``phi_O = phi_i + (d_i - c_i) / R`` (averaged), with
+the contact constants ``c_i`` of t = 0. It also returns the contact constants
+that make the model's contact coordinates equal the readings,
+``c_i' = d_i - R (phi_O - phi_i)``, which is how a model with fixed rolling
+constants follows contacts that creep or slip.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.arms import ArmParams, points_numeric
+
+#: Table 1: tactile sensor gain [m per count] of robot 1 / robot 2 (see module docstring).
+TABLE1_TACTILE_GAIN = (5.094e-5, 5.145e-5)
+#: Table 1: tactile sensor offset [m] of robot 1 / robot 2.
+TABLE1_TACTILE_OFFSET = (-0.15317, -0.15558)
+
+
+class SensingError(ValueError):
+    """Bad sensor parameters or readings."""
+
+
+@dataclass(frozen=True)
+class TactileSensor:
+    """A palm's linear tactile sensor: d = gain * count + offset [m].
+
+    Attributes
+    ----------
+    gain: metres per ADC count (Table 1).
+    offset: metres at count 0 (Table 1).
+    bits: ADC resolution; counts are clipped to [0, 2^bits - 1]. Not in the
+        paper: 12 bits makes Table 1's gain span a palm.
+    noise: standard deviation of the reading's noise [m] (before quantisation).
+    """
+
+    gain: float
+    offset: float
+    bits: int = 12
+    noise: float = 0.0
+
+    def __post_init__(self):
+        if not (np.isfinite(self.gain) and self.gain > 0):
+            raise SensingError(f"gain = {self.gain!r} m/count: must be positive")
+        if not np.isfinite(self.offset):
+            raise SensingError(f"offset = {self.offset!r} m: must be finite")
+        if not (isinstance(self.bits, int) and 1 <= self.bits <= 24):
+            raise SensingError(f"bits = {self.bits!r}: an integer in [1, 24]")
+        if not (np.isfinite(self.noise) and self.noise >= 0):
+            raise SensingError(f"noise = {self.noise!r} m: must be >= 0")
+
+    @property
+    def resolution(self) -> float:
+        """One count [m]."""
+        return self.gain
+
+    @property
+    def range(self) -> tuple[float, float]:
+        """The readable span of d [m]."""
+        return self.offset, self.offset + self.gain * (2**self.bits - 1)
+
+    def counts(self, d: float, rng: np.random.Generator | None = None) -> int:
+        """The ADC count for a contact at d [m] (with noise if rng is given and noise > 0)."""
+        if not np.isfinite(d):
+            raise SensingError(f"contact coordinate d = {d!r}: must be finite (no contact?)")
+        x = (d - self.offset) / self.gain
+        if rng is not None and self.noise > 0:
+            x += rng.normal(0.0, self.noise / self.gain)
+        return int(np.clip(np.rint(x), 0, 2**self.bits - 1))
+
+    def read(self, d: float, rng: np.random.Generator | None = None) -> float:
+        """What the sensor reports for a contact at d [m]: quantised, noisy, clipped."""
+        return self.gain * self.counts(d, rng) + self.offset
+
+
+def table1_sensors(noise: float = 0.0, bits: int = 12) -> tuple[TactileSensor, TactileSensor]:
+    """The two palms' sensors with Table 1's gains and offsets."""
+    return tuple(TactileSensor(g, o, bits, noise)
+                 for g, o in zip(TABLE1_TACTILE_GAIN, TABLE1_TACTILE_OFFSET))
+
+
+def palm_frame_numeric(theta: np.ndarray, arm: ArmParams):
+    """Palm centre E [m], outward normal n, tangent t, and phi [rad] from joint angles."""
+    E = points_numeric(theta, arm)[3]
+    phi = float(np.sum(theta))
+    return E, np.array([np.cos(phi), np.sin(phi)]), np.array([-np.sin(phi), np.cos(phi)]), phi
+
+
+@dataclass
+class PoseEstimate:
+    """Object pose from encoders and tactile contacts.
+
+    zeta: (x_O, y_O, phi_O, phi_1, phi_2) [m, m, rad, rad, rad];
+    c: contact constants c_i (2,) [m] consistent with the readings;
+    centre_mismatch: distance between the two palms' centre estimates [m]
+    (a consistency check: zero for exact readings of a rigid grasp).
+    """
+
+    zeta: np.ndarray
+    c: np.ndarray
+    centre_mismatch: float
+
+
+def estimate_pose(theta: np.ndarray, d: np.ndarray, arms: tuple[ArmParams, ArmParams],
+                  radius: float, c0: np.ndarray) -> PoseEstimate:
+    """The object pose from joint angles theta (6,) [rad] and contact coordinates d (2,) [m].
+
+    Section 2.3's rolling geometry (module docstring): r_O = E_i + d_i t_i + R n_i,
+    phi_O = phi_i + (d_i - c_i) / R, each averaged over the two palms.
+    """
+    theta = np.asarray(theta, float).reshape(6)
+    d = np.asarray(d, float).reshape(2)
+    c0 = np.asarray(c0, float).reshape(2)
+    if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(d))):
+        raise SensingError("estimate_pose: joint angles and contact coordinates must be finite")
+    if not radius > 0:
+        raise SensingError(f"radius = {radius!r} m: must be positive")
+    centres, phis, phi_O = [], [], []
+    for k, arm in enumerate(arms):
+        E, n, t, phi = palm_frame_numeric(theta[3 * k:3 * k + 3], arm)
+        centres.append(E + d[k] * t + radius * n)  # P_i = r_O - R n_i (Section 2.3)
+        phis.append(phi)
+        phi_O.append(phi + (d[k] - c0[k]) / radius)  # d_i = R (phi_O - phi_i) + c_i
+    r = 0.5 * (centres[0] + centres[1])
+    po = float(np.mean(phi_O))
+    c = d - radius * (po - np.array(phis))
+    zeta = np.array([r[0], r[1], po, phis[0], phis[1]])
+    return PoseEstimate(zeta, c, float(np.linalg.norm(centres[0] - centres[1])))
