@@ -20,9 +20,14 @@ Spec (JSON)::
       "plot": ["max_abs_error_after_1s_y_m", ...]           # metrics to plot (optional)
     }
 
-Besides the simulator's Scenario fields, a scenario dict may carry ``plant``
-(``"rigid"``, the default, or ``"mujoco"``) and ``tactile_contacts`` (bool,
-MuJoCo only: contact constants re-estimated from the palms every tick).
+Besides the simulator's Scenario fields, a scenario dict may carry, for the
+MuJoCo plant (:mod:`controller.mujoco_plant`): ``plant`` (``"rigid"``, the
+default, or ``"mujoco"``); ``tactile_contacts`` (bool: contact constants
+re-estimated from the palms every tick); ``sensing`` (``{"sensors": "table1" |
+null, "noise": [m], "estimate_pose": bool}``: Table 1's tactile sensors and the
+pose from encoders plus tactile contacts; implies ``tactile_contacts``); and
+``mujoco_settings`` (fields of :class:`controller.mjcf.ContactSettings`, e.g.
+``{"impratio": 10}``; too-soft settings make the run fail with the reason).
 
 Outputs in the output directory: ``runs.jsonl`` (one line per finished run,
 appended as runs finish: the resume store, keyed by a hash of the run's
@@ -51,7 +56,7 @@ from typing import Any
 import numpy as np
 
 #: Keys of a scenario dict that are not Scenario fields but choose the plant.
-PLANT_KEYS = ("plant", "tactile_contacts")
+PLANT_KEYS = ("plant", "tactile_contacts", "sensing", "mujoco_settings")
 PLANTS = ("rigid", "mujoco")
 #: Metrics plotted when the spec names none.
 DEFAULT_PLOT = ("max_abs_error_after_1s_x_m", "max_abs_error_after_1s_y_m",
@@ -80,8 +85,12 @@ def run_one(scenario: dict, seed: int) -> dict[str, float]:
     d = copy.deepcopy(dict(scenario))
     plant = d.pop("plant", "rigid")
     tactile = bool(d.pop("tactile_contacts", False))
+    sensing_d = d.pop("sensing", None)
+    mj_settings = d.pop("mujoco_settings", None)
     if plant not in PLANTS:
         raise SweepError(f"plant = {plant!r}: one of {', '.join(PLANTS)}")
+    if plant != "mujoco" and (tactile or sensing_d or mj_settings):
+        raise SweepError("tactile_contacts, sensing, mujoco_settings: only with plant = 'mujoco'")
     for k in ("initial_offset", "model_error", "friction_estimate_error"):
         if isinstance(d.get(k), list):
             d[k] = tuple(d[k])
@@ -91,12 +100,28 @@ def run_one(scenario: dict, seed: int) -> dict[str, float]:
     except TypeError as exc:
         raise SweepError(f"scenario: {exc}") from None
     if plant == "mujoco":
-        from controller.mujoco_plant import run_on_mujoco
+        from controller.mjcf import ContactSettings
+        from controller.mujoco_plant import Sensing, run_on_mujoco
+        from controller.sensing import table1_sensors
 
-        metrics = run_on_mujoco(sc, tactile=tactile).metrics
+        try:
+            settings = ContactSettings(**{k: tuple(v) if isinstance(v, list) else v
+                                          for k, v in (mj_settings or {}).items()})
+        except TypeError as exc:
+            raise SweepError(f"mujoco_settings: {exc}") from None
+        sensing = Sensing(seed=int(seed)) if tactile else None
+        if sensing_d:
+            extra = set(sensing_d) - {"sensors", "noise", "estimate_pose"}
+            if extra or sensing_d.get("sensors") not in (None, "table1"):
+                raise SweepError("sensing: {\"sensors\": \"table1\" | null, \"noise\": m, "
+                                 "\"estimate_pose\": bool}")
+            sensors = None
+            if sensing_d.get("sensors") == "table1":
+                sensors = table1_sensors(noise=float(sensing_d.get("noise", 0.0)))
+            sensing = Sensing(sensors=sensors, estimate_pose=bool(sensing_d.get("estimate_pose")),
+                              seed=int(seed))
+        metrics = run_on_mujoco(sc, sensing=sensing, settings=settings).metrics
     else:
-        if tactile:
-            raise SweepError("tactile_contacts: only with plant = 'mujoco'")
         metrics = run(sc, progress=False).metrics
     return scalar_metrics(metrics)
 
