@@ -82,11 +82,14 @@ class ContactSettings:
     solimp: MuJoCo's impedance (d_0, d_width, width [m], midpoint, power).
     integrator: one of Euler, RK4, implicit, implicitfast.
     impratio: MuJoCo's ratio of frictional to normal impedance [-] (>= 1). Soft
-        friction lets a held contact creep at about (1 - d) a_0 / (d b); measured
-        on the paper's grasp, impratio 10 and 100 cut the creep 10 and 100 times.
-        MuJoCo's default 1, so that the creep of the plain soft contact is what
-        the controller faces (MuJoCo's no-slip post-solver was measured to leave
-        this model's creep unchanged, so it is not offered).
+        friction creeps two ways. In a static hold, at about (1 - d) a_0 / (d b);
+        measured on the paper's grasp, impratio 10 and 100 cut that 10 and 100
+        times. In motion, the friction constraint lags like a damper: the contact
+        slides at about the time constant times its tangential acceleration
+        (measured: 9e-5 m/s at 0.5 ms, 4.5e-5 m/s at 0.25 ms), which impratio
+        does not change. Default 1 (MuJoCo's), so the plain soft contact's creep
+        is what the controller faces. (MuJoCo's no-slip post-solver was measured
+        to leave this model's creep unchanged, so it is not offered.)
     cone: friction cone; only "elliptic" (the paper's circular cone in 3-D).
     """
 

@@ -17,7 +17,8 @@ Spec (JSON)::
                  "fields": {"request.friction_coefficient": {"uniform": [0.4, 0.7]},
                             "initial_squeeze": {"choice": [3.0, 4.0]}}},
       "seeds": [0, 1, 2] | {"count": 50, "start": 0},
-      "plot": ["max_abs_error_after_1s_y_m", ...]           # metrics to plot (optional)
+      "plot": ["max_abs_error_after_1s_y_m", ...],          # metrics to plot (optional)
+      "reference": {"max_abs_error_after_1s_y_m": 0.016}    # bounds drawn on the plots
     }
 
 Besides the simulator's Scenario fields, a scenario dict may carry, for the
@@ -280,7 +281,11 @@ def expand(spec: dict) -> tuple[list[Run], list[str]]:
     """The runs of a spec (in order) and the names of the varied parameters."""
     if not isinstance(spec, dict):
         raise SweepError("spec: a JSON object")
-    known = {"base", "set", "grid", "random", "seeds", "plot", "output"}
+    known = {"base", "set", "grid", "random", "seeds", "plot", "reference", "output"}
+    ref = spec.get("reference", {})
+    if not isinstance(ref, dict) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in ref.values()):
+        raise SweepError("reference: an object of metric -> bound (a number)")
     extra = set(spec) - known
     if extra:
         raise SweepError(f"spec: unknown key(s) {', '.join(sorted(extra))} "
@@ -425,7 +430,8 @@ def sweep(spec: dict, outdir: Path, executor: Executor | None = None, progress: 
                 bar.close()
     rows = [_row(r, done[r.run_id]["metrics"], done[r.run_id]["error"]) for r in runs]
     paths = write_table(rows, outdir)
-    paths += plot_sweep(rows, params, list(spec.get("plot") or DEFAULT_PLOT), outdir)
+    paths += plot_sweep(rows, params, list(spec.get("plot") or DEFAULT_PLOT), outdir,
+                        spec.get("reference"))
     summ = outdir / "summary.json"
     summ.write_text(json.dumps(summary(rows), indent=2, allow_nan=False) + "\n")
     paths.append(summ)
@@ -497,26 +503,43 @@ def summary(rows: list[dict]) -> dict[str, Any]:
     return out
 
 
-def plot_sweep(rows: list[dict], params: list[str], metrics: list[str],
-               outdir: Path) -> list[Path]:
-    """One PNG per metric: the metric against each varied parameter (or the seed), with spread.
+def plot_sweep(rows: list[dict], params: list[str], metrics: list[str], outdir: Path,
+               reference: dict[str, float] | None = None) -> list[Path]:
+    """One PNG per metric: the metric against each varied parameter, with spread.
 
     Every run is a dot; for each distinct parameter value (or, for a sampled
     continuous parameter, each of up to 8 bins) the median is a line and the
-    10-90 % range a band.
+    10-90 % range a band. A sweep over seeds only shows the metric's
+    distribution (histogram, median, 10 and 90 %). ``reference`` draws a bound
+    per metric (e.g. the paper's +-1.0 cm) and counts the runs within it.
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    xs = [p for p in params if _is_numeric(rows, p)] or ["seed"]
+    xs = [p for p in params if _is_numeric(rows, p)]
+    reference = reference or {}
     paths = []
     for m in metrics:
         y = _numbers(rows, m) if all(m in r or r.get("error") for r in rows) else None
         if y is None or not np.any(np.isfinite(y)):
             continue
-        fig, axes = plt.subplots(1, len(xs), figsize=(4.2 * len(xs), 3.4), squeeze=False)
+        fin = y[np.isfinite(y)]
+        title = f"{m}: {len(fin)} runs"
+        if m in reference:
+            title += f", {int(np.sum(np.abs(fin) <= reference[m]))} within {reference[m]:g}"
+        fig, axes = plt.subplots(1, max(len(xs), 1), figsize=(4.2 * max(len(xs), 1), 3.4),
+                                 squeeze=False)
+        if not xs:  # seeds only: the distribution
+            ax = axes[0][0]
+            ax.hist(fin, bins=min(20, max(5, len(fin) // 3)), color="tab:blue", alpha=0.6,
+                    label="runs")
+            q10, q50, q90 = np.quantile(fin, [0.1, 0.5, 0.9])
+            ax.axvline(q50, color="tab:orange", lw=2, label="median")
+            ax.axvspan(q10, q90, color="tab:orange", alpha=0.15, label="10-90 %")
+            ax.set_xlabel(m)
+            ax.set_ylabel("runs")
         for ax, p in zip(axes[0], xs):
             x = _numbers(rows, p)
             ok = np.isfinite(x) & np.isfinite(y)
@@ -528,9 +551,13 @@ def plot_sweep(rows: list[dict], params: list[str], metrics: list[str],
                 ax.plot(centres, med, "-", color="tab:orange", lw=2, label="median")
             ax.set_xlabel(p)
             ax.set_ylabel(m)
+        for ax in axes[0]:
+            if m in reference:
+                line = ax.axvline if not xs else ax.axhline
+                line(reference[m], color="tab:red", ls="--", lw=1.5, label="reference")
             ax.grid(alpha=0.3)
         axes[0][0].legend(fontsize=8)
-        fig.suptitle(f"{m}: {int(np.sum(np.isfinite(y)))} runs", fontsize=10)
+        fig.suptitle(title, fontsize=10)
         fig.tight_layout()
         path = outdir / f"sweep_{m}.png"
         fig.savefig(path, dpi=110)
