@@ -48,6 +48,7 @@ import hashlib
 import itertools
 import json
 import math
+import signal
 import sys
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -128,8 +129,18 @@ def run_one(scenario: dict, seed: int) -> dict[str, float]:
 
 
 def scalar_metrics(metrics: dict[str, Any]) -> dict[str, float]:
-    """Numbers, booleans and short numeric lists (as ``name_0``, ``name_1``) as floats."""
+    """Numbers, booleans and short numeric lists (as ``name_0``, ``name_1``) as floats.
+
+    From the event list: ``<kind>_last_end_s``, when the last slip, separation or
+    palm-edge event ended [s] (NaN: none), so a table tells a slip at the start
+    from one during the motion.
+    """
     out: dict[str, float] = {}
+    events = metrics.get("events")
+    if isinstance(events, list):
+        for kind in ("slip", "separation", "palm_edge"):
+            ends = [float(e["t_end"]) for e in events if e.get("kind") == kind]
+            out[f"{kind}_last_end_s"] = max(ends) if ends else float("nan")
     for k, v in metrics.items():
         if isinstance(v, (bool, np.bool_, int, float, np.integer, np.floating)):
             out[k] = float(v)
@@ -352,9 +363,14 @@ def make_executor(scheduler: str | None = None, cluster: str | None = None,
         return
     import multiprocessing
 
-    with ProcessPoolExecutor(max_workers=workers,
-                             mp_context=multiprocessing.get_context("spawn")) as ex:
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    try:
         yield ex
+    except BaseException:
+        # interrupted: drop the queued runs; the running ones end with their run
+        ex.shutdown(wait=False, cancel_futures=True)
+        raise
+    ex.shutdown(wait=True)
 
 
 def _row(run: Run, metrics: dict[str, float] | None, error: str) -> dict[str, Any]:
@@ -609,6 +625,10 @@ def register(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def cmd_sweep(args) -> int:
     try:
         try:
@@ -624,12 +644,21 @@ def cmd_sweep(args) -> int:
         if args.workers is not None and args.workers < 1:
             raise SweepError(f"--workers {args.workers}: must be >= 1")
         expand(spec)  # check the whole spec before starting any worker
-        with make_executor(args.scheduler, args.cluster, args.workers) as ex:
-            res = sweep(spec, out, ex, progress=not args.no_progress,
-                        retry_failed=args.retry_failed)
+        previous = signal.signal(signal.SIGTERM, _interrupt)  # a kill ends it like Ctrl-C
+        try:
+            with make_executor(args.scheduler, args.cluster, args.workers) as ex:
+                res = sweep(spec, out, ex, progress=not args.no_progress,
+                            retry_failed=args.retry_failed)
+        finally:
+            signal.signal(signal.SIGTERM, previous)
     except SweepError as exc:
         print(f"rolling-contacts sweep: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        n = len(load_store(Path(out) / "runs.jsonl"))
+        print(f"rolling-contacts sweep: interrupted; {n} finished runs are kept in {out}/"
+              "runs.jsonl, the same command resumes", file=sys.stderr)
+        return 130
     failed = sum(bool(r["error"]) for r in res.rows)
     print(f"{len(res.rows)} runs ({res.ran} run now, {res.reused} reused), {failed} failed; "
           f"wrote {len(res.paths)} files to {out}/")

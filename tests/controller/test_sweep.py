@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
@@ -41,7 +42,6 @@ def _same(a, b):
                 assert x == y, k
 
 
-@pytest.mark.xdist_group("sweep")
 def test_local_and_dask_local_cluster_give_the_same_table_and_resume_runs_nothing(tmp_path):
     with make_executor(workers=2) as ex:
         local = sweep(SPEC, tmp_path / "local", ex, progress=False)
@@ -96,6 +96,9 @@ def test_run_one_returns_scalar_metrics_of_the_simulator():
     assert all(isinstance(v, float) for v in m.values())
     assert m["slip_events"] == 0.0 and m["simulated_time_s"] == pytest.approx(0.03)
     assert m["initial_squeeze_n"] == 3.0
+    assert np.isnan(m["slip_last_end_s"])  # no slip event
+    low = run_one({**expand(SPEC)[0][0].scenario, "initial_squeeze": 2.1}, seed=0)
+    assert low["slip_events"] > 0 and 0 <= low["slip_last_end_s"] < 0.03
 
 
 def test_random_sample_is_reproducible_and_keys_follow_parameters():
@@ -164,3 +167,15 @@ def test_run_one_on_mujoco_with_table1_sensing_and_a_refused_softness(tmp_path):
     assert soft["error"].startswith("MjcfError: time_constant = 0.02 s is too soft")
     with pytest.raises(SweepError, match="only with plant = 'mujoco'"):
         run_one({**expand({"base": "paper"})[0][0].scenario, "tactile_contacts": True}, 0)
+
+
+def test_cli_runs_a_sweep_and_resumes(tmp_path, capsys):
+    f = tmp_path / "spec.json"
+    f.write_text(json.dumps({"base": "paper", "set": {"duration": 0.01}, "seeds": [3],
+                             "output": str(tmp_path / "out")}))
+    assert main(["sweep", str(f), "--workers", "1", "--no-progress"]) == 0
+    assert "1 runs (1 run now, 0 reused), 0 failed" in capsys.readouterr().out
+    row = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()[0]
+    assert row["seed"] == 3 and row["error"] == "" and row["slip_events"] == 0.0
+    assert main(["sweep", str(f), "--no-progress"]) == 0
+    assert "(0 run now, 1 reused)" in capsys.readouterr().out
