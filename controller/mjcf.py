@@ -70,6 +70,15 @@ class MjcfError(ValueError):
     """Settings that cannot hold a rolling contact, or a model that does not fit them."""
 
 
+def import_mujoco():
+    """The mujoco module, or an MjcfError that names the extra to install."""
+    try:
+        import mujoco
+    except ImportError:
+        raise MjcfError("MuJoCo is not installed: pip install 'rolling-contacts[mujoco]'") from None
+    return mujoco
+
+
 @dataclass(frozen=True)
 class ContactSettings:
     """MuJoCo's numerical and contact settings for the rolling-contact plant.
@@ -260,7 +269,7 @@ def check_model(model) -> None:
     solref and solimp (and the global override, when enabled), so an edited
     XML is checked as strictly as generated settings.
     """
-    import mujoco
+    mujoco = import_mujoco()
 
     names = ("palm1", "palm2", "ball")
     ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names]
@@ -286,7 +295,7 @@ def check_model(model) -> None:
 
 def load_model(xml: str):
     """Compile MJCF text into an MjModel and check its contact settings."""
-    import mujoco
+    mujoco = import_mujoco()
 
     model = mujoco.MjModel.from_xml_string(xml)
     check_model(model)

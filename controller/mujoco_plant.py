@@ -36,7 +36,13 @@ import casadi as ca
 import numpy as np
 
 from controller.arms import System
-from controller.mjcf import ContactSettings, MjcfError, load_model, mjcf_from_system
+from controller.mjcf import (
+    ContactSettings,
+    MjcfError,
+    import_mujoco,
+    load_model,
+    mjcf_from_system,
+)
 from controller.plant import ContactState, EventLog
 
 #: Default slip threshold on the contact-point tangential speed [m/s]: above the creep of
@@ -78,8 +84,7 @@ class MujocoPlant:
     def __init__(self, system: System, c: np.ndarray, coulomb: np.ndarray | None = None,
                  eps: float = 0.01, baumgarte: float = 0.0,
                  settings: ContactSettings | None = None, slip_speed: float = SLIP_SPEED):
-        import mujoco
-
+        mujoco = import_mujoco()
         self._mj = mujoco
         self.system = system
         self.p = system.vector()

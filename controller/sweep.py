@@ -72,6 +72,17 @@ class SweepError(ValueError):
     """A spec or scenario that cannot be swept: names the field and the problem."""
 
 
+def _require(module: str):
+    """Import a module of the ``[sweep]`` extra, or a SweepError naming the extra."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise SweepError(f"{module} is not installed: pip install 'rolling-contacts[sweep]'") \
+            from None
+
+
 # ------------------------------------------------------------------------- one run
 
 
@@ -347,7 +358,8 @@ def make_executor(scheduler: str | None = None, cluster: str | None = None,
     if scheduler and cluster:
         raise SweepError("give either --scheduler or --cluster, not both")
     if scheduler or cluster:
-        from distributed import Client, LocalCluster
+        distributed = _require("distributed")
+        Client, LocalCluster = distributed.Client, distributed.LocalCluster
 
         if cluster not in (None, "local"):
             raise SweepError(f"--cluster {cluster!r}: only 'local' (a Dask LocalCluster)")
@@ -468,7 +480,7 @@ def _columns(rows: list[dict]) -> list[str]:
 
 def to_arrow(rows: list[dict]):
     """One pyarrow Table, one row per run (missing metrics of failed runs are null)."""
-    import pyarrow as pa
+    pa = _require("pyarrow")
 
     cols = _columns(rows)
     data = {}
@@ -485,8 +497,7 @@ def to_arrow(rows: list[dict]):
 
 
 def write_table(rows: list[dict], outdir: Path) -> list[Path]:
-    import pyarrow.csv as pcsv
-    import pyarrow.parquet as pq
+    pcsv, pq = _require("pyarrow.csv"), _require("pyarrow.parquet")
 
     table = to_arrow(rows)
     pq_path, csv_path = outdir / "results.parquet", outdir / "results.csv"
