@@ -1,34 +1,52 @@
 """``rolling-contacts simulate``: the subcommand this package adds to the project's CLI.
 
 Discovered through the entry-point group ``rolling_contacts.commands`` as
-``simulate = "controller.cli:register"``.
+``simulate = "controller.cli:register"``. Flags carry the scenario fields' names
+(``--feedforward-phi`` sets ``feedforward_phi``); any bad scenario, field or
+plan is one line on stderr and exit status 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import sys
-from dataclasses import replace
 from pathlib import Path
+
+
+def _field_help() -> str:
+    from controller.scenario import Scenario
+
+    doc = Scenario.__doc__ or ""
+    lines = re.findall(r"^    (\w+): (.+(?:\n        .+)*)", doc, flags=re.M)
+    return "\n".join(f"  {name:24s} {' '.join(text.split())}" for name, text in lines)
 
 
 def register(subparsers) -> argparse.ArgumentParser:
     """Add ``simulate`` to an argparse subparsers object."""
     p = subparsers.add_parser(
         "simulate",
-        help="closed-loop simulation of Section 5 (paper or experiment scenario)",
+        help="closed-loop simulation of Section 5 (paper or experiment scenario, or a file)",
         description="Simulate the two-arm rolling-contact system under the nonlinear "
                     "feedback of Section 3.2; writes metrics.json, trajectory.csv/.npz "
                     "and figures like the paper's Figures 7-9 / 11-13.",
+        epilog="A scenario file is a JSON object: optional \"base\" (\"paper\" or "
+               "\"experiment\"), \"request\" (a plan request, as for `rolling-contacts "
+               "plan`; its object must be a circle) and any of these fields:\n"
+               + _field_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--scenario", default="paper",
-                   help="paper | experiment | FILE.json (Scenario fields, optional 'base')")
-    p.add_argument("--feedforward", action=argparse.BooleanOptionalAction, default=None,
-                   help="feed the planned phi1, phi2 derivatives forward (default: off, "
-                        "as in the paper, which shows Figure 8's lag)")
+                   help="paper | experiment | FILE.json (default: paper)")
+    p.add_argument("--feedforward-phi", "--feedforward", dest="feedforward_phi",
+                   action=argparse.BooleanOptionalAction, default=None,
+                   help="feed the planned phi1, phi2 rates forward (default: the scenario's; "
+                        "off in the paper, which shows Figure 8's lag)")
     p.add_argument("--service", metavar="URL",
                    help="get the plan from the HTTP service at URL instead of in process")
     p.add_argument("--duration", type=float, help="simulated time [s] (default: the plan's)")
+    p.add_argument("--control-rate", dest="control_rate", type=float,
+                   help="controller rate [Hz] (default 1000)")
     p.add_argument("--seed", type=int, help="seed of every random draw (experiment)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("-o", "--output", required=True, type=Path, help="output directory")
@@ -36,31 +54,36 @@ def register(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+def _fail(exc) -> int:
+    msg = " ".join(str(exc).split())
+    print(f"rolling-contacts simulate: error: {msg}", file=sys.stderr)
+    return 2
+
+
 def cmd_simulate(args) -> int:
-    from controller.plan_source import HttpPlanSource, InProcessPlanSource, PlanSourceError
-    from controller.simulate import preset, run, write_outputs
+    from controller.plan_source import HttpPlanSource, InProcessPlanSource
+    from controller.simulate import make_scenario, preset, run, write_outputs
+    from planner.errors import PlannerError
 
     try:
         sc = preset(args.scenario)
-    except (FileNotFoundError, ValueError, TypeError) as exc:
-        print(f"rolling-contacts simulate: error: {exc}", file=sys.stderr)
-        return 2
-    if args.feedforward is not None:
-        sc = replace(sc, feedforward_phi=args.feedforward)
-    if args.duration is not None:
-        sc = replace(sc, duration=args.duration)
-    if args.seed is not None:
-        sc = replace(sc, seed=args.seed)
-    source = HttpPlanSource(args.service) if args.service else InProcessPlanSource()
-    try:
+        overrides = {k: getattr(args, k) for k in ("feedforward_phi", "duration",
+                                                   "control_rate", "seed")
+                     if getattr(args, k, None) is not None}
+        if overrides:
+            sc = make_scenario(sc, **overrides)
+        source = HttpPlanSource(args.service) if args.service else InProcessPlanSource()
         result = run(sc, source, progress=not args.no_progress)
-    except PlanSourceError as exc:
-        print(f"rolling-contacts simulate: error: {exc}", file=sys.stderr)
-        return 2
+    except PlannerError as exc:
+        return _fail(exc)
     paths = write_outputs(result, args.output)
     m = result.metrics
     print(f"scenario {sc.name}: {m['simulated_time_s']:.2f} s simulated in "
           f"{m['wall_time_s']:.2f} s ({m['realtime_ratio']:.2f}x real time)")
+    if m["plan_samples_not_ok"]:
+        print(f"  plan: {m['plan_samples_not_ok']} of {m['plan_samples']} samples not ok")
+    for w in m["warnings"]:
+        print(f"  warning: {w}")
     print(f"  peak error x {1e3 * m['max_abs_error_x_m']:.3f} mm, y "
           f"{1e3 * m['max_abs_error_y_m']:.3f} mm; after 1 s x "
           f"{1e3 * m['max_abs_error_after_1s_x_m']:.4f} mm, y "

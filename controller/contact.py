@@ -27,9 +27,11 @@ from __future__ import annotations
 import casadi as ca
 
 from controller.arms import inertia_and_bias, palm_frame, unpack
+from controller.layout import PARAMS
 
 NQ = 9
 NC = 4
+NW = 3  # external wrench on the object: w_f (2) [N], w_m [N m]
 
 
 def split(q):
@@ -56,20 +58,26 @@ def constraint_jacobian(q, p, c):
     """A(q) = dC/dq (4x9), valid for any SX expression q (via a compiled Function)."""
     global _CJAC
     if _CJAC is None:
-        qs, ps, cs = ca.SX.sym("q", NQ), ca.SX.sym("p", 33), ca.SX.sym("c", 2)
+        qs, ps, cs = ca.SX.sym("q", NQ), ca.SX.sym("p", PARAMS.size), ca.SX.sym("c", 2)
         _CJAC = ca.Function("constraint_jacobian", [qs, ps, cs],
                             [ca.jacobian(constraints(qs, ps, cs), qs)])
     return _CJAC(q, p, c)
 
 
-def mass_and_bias(q, qd, p):
-    """M(q) (9x9) and h(q, q_dot) (9,) of Eqs. (5)-(6) in full coordinates."""
+def mass_and_bias(q, qd, p, w=None):
+    """M(q) (9x9) and h(q, q_dot) (9,) of Eqs. (5)-(6) in full coordinates.
+
+    ``w``: the external wrench W on the object besides gravity (w_f [N], w_m [N m] about
+    its centre), Eq. (6); None: zero.
+    """
     a1, a2, obj = unpack(p)
     th1, th2, _ = split(q)
     D1, b1 = inertia_and_bias(th1, qd[0:3], a1, obj["g"])
     D2, b2 = inertia_and_bias(th2, qd[3:6], a2, obj["g"])
     DO = ca.diag(ca.vertcat(obj["m"], obj["m"], obj["I"]))
-    bO = ca.vertcat(-obj["m"] * obj["g"][0], -obj["m"] * obj["g"][1], 0)  # b_O - W, Eq. (6)
+    w = ca.DM.zeros(NW) if w is None else w
+    bO = ca.vertcat(-obj["m"] * obj["g"][0] - w[0], -obj["m"] * obj["g"][1] - w[1],
+                    -w[2])  # b_O - W, Eq. (6) (b_O = 0 in the plane)
     M = ca.diagcat(D1, D2, DO)
     h = ca.vertcat(b1, b2, bO)
     return M, h

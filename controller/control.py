@@ -25,23 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controller.errors import ControllerError, DecouplingError  # noqa: F401 (re-exported)
 from controller.task_space import TaskSpaceModel
-
-
-class ControllerError(Exception):
-    """Base error of :mod:`controller`."""
-
-
-class DecouplingError(ControllerError):
-    """The decoupling matrix Phi of Eq. (25) is singular or ill-conditioned."""
-
-    def __init__(self, condition: float, limit: float, t: float | None = None):
-        self.condition = condition
-        self.limit = limit
-        self.t = t
-        at = "" if t is None else f" at t = {t:.3f} s"
-        super().__init__(f"decoupling matrix Phi of Eq. (25) is ill-conditioned{at}: "
-                         f"cond = {condition:.3g} > {limit:.3g}")
 
 
 def poles_to_gains(pole: float = -10.0) -> tuple[float, float, float]:
@@ -143,34 +128,3 @@ class NonlinearController:
         T = self.model.terms(zeta, np.zeros(5))
         Phi = np.vstack([T.g, T.e12 @ T.b])
         return np.linalg.solve(Phi, np.r_[-T.f, y2_target - T.e12 @ T.a])
-
-
-def f1_e12_desired(f_cc_d: float, mass: float, accel_d: np.ndarray, gravity: np.ndarray,
-                   e12: np.ndarray) -> float:
-    """Eq. (38): the desired f_1 . e12 for a desired critical force f_cc^d [N].
-
-    ``s = (m_O^d r_t^d'' - w_f^d) . e12`` with ``w_f^d = m_O^d g`` (gravity only).
-    """
-    s = float((mass * np.asarray(accel_d) - mass * np.asarray(gravity)) @ e12)
-    return f_cc_d + 0.5 * abs(s) + 0.5 * s  # Eq. (38)
-
-
-def f1_e12_desired_rate(f_cc_d_dot: float, mass: float, accel_d: np.ndarray,
-                        jerk_d: np.ndarray, gravity: np.ndarray, e12: np.ndarray,
-                        e12_dot: np.ndarray) -> float:
-    """Time derivative of Eq. (38) along the desired motion [N/s], fed forward with y2_d.
-
-    With s = m (r_ddot - g).e12: ds/dt = m r_dddot.e12 + m (r_ddot - g).e12_dot, and
-    d/dt (|s| + s) / 2 = ds/dt where s > 0, else 0 (Eq. (38) has a kink at s = 0, where
-    the critical contact changes; the one-sided rate is used there).
-    """
-    fr = mass * (np.asarray(accel_d) - np.asarray(gravity))
-    s = float(fr @ e12)
-    ds = float(mass * np.asarray(jerk_d) @ e12 + fr @ e12_dot)
-    return f_cc_d_dot + (ds if s > 0 else 0.0)
-
-
-def critical_force(f1: np.ndarray, f2: np.ndarray, e12: np.ndarray) -> float:
-    """Eq. (20) (= Eq. (19)) [N]."""
-    a, b = float(e12 @ f1), float(e12 @ f2)
-    return 0.5 * (a - b - abs(a + b))

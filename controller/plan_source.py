@@ -12,7 +12,10 @@ from typing import Any, Protocol
 import numpy as np
 
 
-class PlanSourceError(Exception):
+from planner.errors import PlannerError
+
+
+class PlanSourceError(PlannerError):
     """A plan could not be obtained (planner error, HTTP error, bad response)."""
 
 
@@ -22,17 +25,18 @@ class PlanSource(Protocol):
 
 
 class InProcessPlanSource:
-    """Calls ``planner.plan(request)`` in this process (the default)."""
+    """Calls ``planner.plan(request)`` in this process (the default).
+
+    The planner's errors (:class:`planner.errors.PlannerError`) pass through; anything
+    else is a bug and surfaces as one.
+    """
 
     def get_plan(self, request: dict[str, Any]):
         try:
             from planner import plan
         except ImportError as exc:  # pragma: no cover - the planner is part of the project
             raise PlanSourceError(f"the planner is not importable: {exc}") from exc
-        try:
-            return plan(request)
-        except Exception as exc:
-            raise PlanSourceError(f"planner failed: {exc}") from exc
+        return plan(request)  # bad input raises the planner's own ProblemError
 
 
 class HttpPlanSource:
@@ -60,16 +64,20 @@ class HttpPlanSource:
         body = r.json()
         if isinstance(body, dict) and "plan" in body and "t" not in body:
             body = body["plan"]
+        from pydantic import ValidationError
+
         try:
             return Plan.model_validate(body)
-        except Exception as exc:
+        except ValidationError as exc:
             raise PlanSourceError(f"reply is not a Plan: {exc}") from exc
 
 
 FIELDS_N = ("t", "phi1", "phi2", "phi1_dot", "phi2_dot", "phi1_ddot", "phi2_ddot", "f_cc",
-            "f_cc_desired", "friction_angle1", "friction_angle2")
+            "f_cc_desired", "friction_angle1", "friction_angle2", "reach_margin1",
+            "reach_margin2", "link_clearance1", "link_clearance2")
 FIELDS_2 = ("contact1", "contact2", "e12", "f1", "f2", "resultant_force")
-FIELDS_3 = ("pose", "pose_dot", "pose_ddot", "pose_dddot")
+FIELDS_3 = ("pose", "pose_dot", "pose_ddot", "pose_dddot", "external_wrench", "theta1",
+            "theta2", "theta1_dot", "theta2_dot", "tau1", "tau2")
 
 
 def plan_arrays(plan) -> dict[str, np.ndarray]:

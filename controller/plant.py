@@ -29,15 +29,25 @@ import casadi as ca
 import numpy as np
 
 from controller.arms import System
-from controller.contact import NQ, B_matrix, constraints, mass_and_bias, palm_quantities
+from controller.contact import NC, NQ, NW, B_matrix, constraints, mass_and_bias, palm_quantities
+from controller.layout import PARAMS, Layout
+from planner import grasp
 
 
-def _kkt(q, qd, tau_total, p, c, alpha):
+#: Input of the compiled plant functions.
+X = Layout(q=NQ, qd=NQ, tau=6, p=PARAMS.size, c=2, alpha=1, w=NW)
+#: Output of ``plant_accelerations``.
+ACC = Layout(qdd=NQ, lam=NC, n1=2, t1=2, P1=2, d1=1, n2=2, t2=2, P2=2, d2=1, C=NC)
+#: Output of ``plant_projection``.
+PROJ = Layout(q=NQ, qd=NQ, C=NC)
+
+
+def _kkt(q, qd, tau_total, p, c, alpha, w):
     """Symbolic KKT solve by the Schur complement (M is block diagonal, cheap to invert)."""
     C = constraints(q, p, c)
     A = ca.jacobian(C, q)
     Adqd = ca.jtimes(A @ qd, q, qd)  # A_dot q_dot
-    M, h = mass_and_bias(q, qd, p)
+    M, h = mass_and_bias(q, qd, p, w)
     Minv = ca.diagcat(ca.inv(M[0:3, 0:3]), ca.inv(M[3:6, 3:6]),
                       ca.diag(1.0 / ca.diag(M[6:9, 6:9])))
     rhs = B_matrix() @ tau_total - h
@@ -49,17 +59,17 @@ def _kkt(q, qd, tau_total, p, c, alpha):
 
 
 def build_full_model():
-    """Compile the plant: x = (q, qd, tau_total, p, c, alpha) -> (q_ddot, lambda, geometry, C)."""
-    x = ca.SX.sym("x", NQ + NQ + 6 + 33 + 2 + 1)
-    q, qd, tau, p, c, alpha = ca.vertsplit(x, [0, 9, 18, 24, 57, 59, 60])
-    C, A, M, Minv, qdd, lam = _kkt(q, qd, tau, p, c, alpha)
+    """Compile the plant: x of layout :data:`X` -> :data:`ACC`, :data:`PROJ`, kinetic energy."""
+    x, v = X.symbols()
+    q, qd, p, c = v["q"], v["qd"], v["p"], v["c"]
+    C, A, M, Minv, qdd, lam = _kkt(q, qd, v["tau"], p, c, v["alpha"], v["w"])
     (n1, t1, P1, d1), (n2, t2, P2, d2) = palm_quantities(q, p, c)
-    geo = ca.vertcat(n1, t1, P1, d1, n2, t2, P2, d2)  # 14
-    acc = ca.Function("plant_accelerations", [x], [ca.vertcat(qdd, lam, geo, C)])
+    acc = ca.Function("plant_accelerations", [x], [ACC.stack(
+        qdd=qdd, lam=lam, n1=n1, t1=t1, P1=P1, d1=d1, n2=n2, t2=t2, P2=P2, d2=d2, C=C)])
     # projection: one Gauss-Newton step on C(q) = 0, mass-weighted projection of q_dot
     q_new = q - A.T @ ca.solve(A @ A.T, C)
     qd_new = qd - Minv @ A.T @ ca.solve(A @ Minv @ A.T, A @ qd)
-    proj = ca.Function("plant_projection", [x], [ca.vertcat(q_new, qd_new, C)])
+    proj = ca.Function("plant_projection", [x], [PROJ.stack(q=q_new, qd=qd_new, C=C)])
     energy = ca.Function("plant_kinetic", [x], [0.5 * ca.dot(qd, M @ qd)])
     return acc, proj, energy
 
@@ -90,19 +100,33 @@ class ContactState:
 
     @property
     def e12(self) -> np.ndarray:
-        v = self.P2 - self.P1
-        return v / np.linalg.norm(v)
+        return grasp.e12(self.P1, self.P2)
 
     @property
     def friction_angle(self) -> np.ndarray:
         """Signed angle of f_i from the normal n_i [rad]."""
-        return np.arctan2(self.tangential, self.normal)
+        return np.array([grasp.friction_angles(self.f1, self.n1),
+                         grasp.friction_angles(self.f2, self.n2)])
 
     @property
     def f_cc(self) -> float:
         """Critical contact force, Eq. (19) [N]."""
-        e = self.e12
-        return float(min(e @ self.f1, -e @ self.f2))
+        return float(grasp.critical_force(self.f1, self.f2, self.e12))
+
+
+@dataclass
+class PlantState:
+    """The plant's state: time [s], full coordinates q (9,) and their rates q_dot (9,).
+
+    ``contact`` and ``q_ddot`` are filled by :meth:`Plant.step`: the contact forces and
+    accelerations at the start of the step just taken.
+    """
+
+    t: float
+    q: np.ndarray
+    qd: np.ndarray
+    contact: ContactState | None = None
+    q_ddot: np.ndarray | None = None
 
 
 @dataclass
@@ -151,10 +175,12 @@ class Plant:
     coulomb: Coulomb friction torque per joint (6,) [N m], or None; smoothed as
         ``-F tanh(theta_dot / eps)`` with ``eps`` [rad/s].
     baumgarte: Baumgarte rate a [1/s] (0: projection only).
+    wrench: external wrench W on the object besides gravity, Eq. (6): (w_fx [N],
+        w_fy [N], w_m [N m] about its centre), constant (3,) or a function of t [s].
     """
 
     def __init__(self, system: System, c: np.ndarray, coulomb: np.ndarray | None = None,
-                 eps: float = 0.01, baumgarte: float = 0.0):
+                 eps: float = 0.01, baumgarte: float = 0.0, wrench=None):
         self.system = system
         self.p = system.vector()
         self.c = np.asarray(c, dtype=float)
@@ -170,50 +196,56 @@ class Plant:
         self.max_drift = 0.0  # largest |C(q)| left after projection [m]
         self.max_step_defect = 0.0  # largest |C(q)| an RK4 step leaves before projection [m]
         self.mu = system.ball.mu
+        if wrench is None or not callable(wrench):
+            w = np.zeros(NW) if wrench is None else np.asarray(wrench, dtype=float)
+            self.wrench = lambda t, w=w: w
+        else:
+            self.wrench = wrench
 
     # -------------------------------------------------------------- dynamics
-    def _x(self, q, qd, tau):
-        return np.concatenate([q, qd, tau, self.p, self.c, [self.alpha]])
+    def _x(self, q, qd, tau, t: float = 0.0):
+        return X.pack(q=q, qd=qd, tau=tau, p=self.p, c=self.c, alpha=[self.alpha],
+                      w=self.wrench(t))
 
     def friction_torque(self, qd: np.ndarray) -> np.ndarray:
         if self.coulomb is None:
             return np.zeros(6)
         return -self.coulomb * np.tanh(qd[:6] / self.eps)
 
-    def accelerations(self, q, qd, tau):
-        """q_ddot (9,), lambda (4,) and geometry (14,) from the KKT system above."""
+    def accelerations(self, q, qd, tau, t: float = 0.0):
+        """q_ddot (9,), lambda (4,) and the raw output (:data:`ACC`) of the KKT system above."""
         tau_total = tau + self.friction_torque(qd) if self.coulomb is not None else tau
-        out = self.acc(self._x(q, qd, tau_total))
-        return out[0:9], out[9:13], out[13:27]
+        out = self.acc(self._x(q, qd, tau_total, t))
+        return ACC.get(out, "qdd"), ACC.get(out, "lam"), out
 
-    def contact_state(self, lam: np.ndarray, geo: np.ndarray) -> ContactState:
-        n1, t1, P1, d1 = geo[0:2], geo[2:4], geo[4:6], geo[6]
-        n2, t2, P2, d2 = geo[7:9], geo[9:11], geo[11:13], geo[13]
-        f1 = lam[0] * n1 + lam[1] * t1
-        f2 = lam[2] * n2 + lam[3] * t2
+    def contact_state(self, lam: np.ndarray, out: np.ndarray) -> ContactState:
+        g = {k: ACC.get(out, k) for k in ("n1", "t1", "P1", "d1", "n2", "t2", "P2", "d2")}
+        f1 = lam[0] * g["n1"] + lam[1] * g["t1"]
+        f2 = lam[2] * g["n2"] + lam[3] * g["t2"]
         return ContactState(f1, f2, np.array([lam[0], lam[2]]), np.array([lam[1], lam[3]]),
-                            n1, n2, P1, P2, np.array([d1, d2]))
+                            g["n1"], g["n2"], g["P1"], g["P2"],
+                            np.array([g["d1"][0], g["d2"][0]]))
 
-    def contact(self, q, qd, tau) -> tuple[np.ndarray, ContactState]:
-        qdd, lam, geo = self.accelerations(q, qd, tau)
-        return qdd, self.contact_state(lam, geo)
+    def contact(self, q, qd, tau, t: float = 0.0) -> tuple[np.ndarray, ContactState]:
+        qdd, lam, out = self.accelerations(q, qd, tau, t)
+        return qdd, self.contact_state(lam, out)
 
     def residual(self, q) -> np.ndarray:
         """C(q) (4,) [m]."""
-        return self.acc(self._x(q, np.zeros(9), np.zeros(6)))[27:31]
+        return ACC.get(self.acc(self._x(q, np.zeros(9), np.zeros(6))), "C")
 
     # ------------------------------------------------------------ projection
     def project(self, q, qd, tol: float = 1e-13, max_iter: int = 4):
         """Gauss-Newton onto C(q) = 0, then the mass-weighted projection of q_dot on A q_dot = 0."""
         for it in range(max_iter):
             out = self.proj(self._x(q, qd, np.zeros(6)))
-            C = out[18:22]
+            C = PROJ.get(out, "C")
             if it == 0:
                 self.max_step_defect = max(self.max_step_defect, float(np.max(np.abs(C))))
-            q, qd = out[0:9], out[9:18]
+            q, qd = PROJ.get(out, "q"), PROJ.get(out, "qd")
             if np.max(np.abs(C)) < tol:
                 break
-        C = out[18:22]  # residual before the last (tiny) correction: an upper bound
+        C = PROJ.get(out, "C")  # residual before the last (tiny) correction: an upper bound
         self.max_drift = max(self.max_drift, float(np.max(np.abs(C))))
         return q, qd
 
@@ -229,22 +261,33 @@ class Plant:
             self.events.update(t, "palm_edge", i + 1, abs(cs.d[i]) > half_length,
                                abs(cs.d[i]), max)
 
-    def step(self, t: float, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, dt: float,
-             substeps: int = 1):
+    def step(self, state: PlantState, tau: np.ndarray, dt: float, substeps: int = 1) -> PlantState:
+        """Advance ``state`` by dt [s] with the joint torques tau (6,) [N m] held.
+
+        Returns the new state; its ``contact`` and ``q_ddot`` are those at the start of
+        the step (what a sensor read at ``state.t`` sees).
+        """
+        q, qd, qdd, cs = self.advance(state.t, state.q, state.qd, tau, dt, substeps)
+        return PlantState(state.t + dt, q, qd, cs, qdd)
+
+    def advance(self, t: float, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, dt: float,
+                substeps: int = 1):
         """Advance by dt with tau held; returns (q, qd, q_ddot at start, contact at start)."""
         h = dt / substeps
         first = None
         half = self.system.palm_half_length
         for k in range(substeps):
-            qdd1, lam, geo = self.accelerations(q, qd, tau)
-            cs = self.contact_state(lam, geo)
-            self.check(t + k * h, cs, half)
+            tk = t + k * h
+            qdd1, lam, out = self.accelerations(q, qd, tau, tk)
+            cs = self.contact_state(lam, out)
+            self.check(tk, cs, half)
             if first is None:
                 first = (qdd1, cs)
+            acc = self.accelerations
             k1q, k1v = qd, qdd1
-            k2q, k2v = qd + 0.5 * h * k1v, self.accelerations(q + 0.5 * h * k1q, qd + 0.5 * h * k1v, tau)[0]
-            k3q, k3v = qd + 0.5 * h * k2v, self.accelerations(q + 0.5 * h * k2q, qd + 0.5 * h * k2v, tau)[0]
-            k4q, k4v = qd + h * k3v, self.accelerations(q + h * k3q, qd + h * k3v, tau)[0]
+            k2q, k2v = qd + 0.5 * h * k1v, acc(q + 0.5 * h * k1q, qd + 0.5 * h * k1v, tau, tk + h / 2)[0]
+            k3q, k3v = qd + 0.5 * h * k2v, acc(q + 0.5 * h * k2q, qd + 0.5 * h * k2v, tau, tk + h / 2)[0]
+            k4q, k4v = qd + h * k3v, acc(q + h * k3q, qd + h * k3v, tau, tk + h)[0]
             q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
             qd = qd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
             q, qd = self.project(q, qd)
@@ -255,15 +298,15 @@ class Plant:
         return float(self.kin(self._x(q, qd, np.zeros(6)))) + self.potential(q)
 
     def potential(self, q) -> float:
-        from controller.arms import link_coms, unpack
+        """Gravitational potential of the links and the object [J]."""
+        from planner.arms import link_coms
 
-        a1, a2, obj = unpack(self.p)
-        g = obj["g"]
-        V = -obj["m"] * (g[0] * q[6] + g[1] * q[7])
-        for th, arm in ((q[0:3], a1), (q[3:6], a2)):
-            coms, _ = link_coms([float(x) for x in th], arm)
+        g = self.system.gravity
+        V = -self.system.ball.mass * (g[0] * q[6] + g[1] * q[7])
+        for th, arm in ((q[0:3], self.system.arm1), (q[3:6], self.system.arm2)):
+            coms, _ = link_coms(np.asarray(th, dtype=float), arm.as_dict())
             for j in range(3):
-                V -= arm["m"][j] * (g[0] * float(coms[j][0]) + g[1] * float(coms[j][1]))
+                V -= arm.masses[j] * (g[0] * float(coms[j][0]) + g[1] * float(coms[j][1]))
         return float(V)
 
     def constraint_jacobian(self, q) -> np.ndarray:

@@ -33,7 +33,18 @@ import casadi as ca
 import numpy as np
 
 from controller.arms import System, inverse_kinematics, unpack
-from controller.contact import B_matrix, constraint_jacobian, mass_and_bias, palm_quantities
+from controller.contact import NW, B_matrix, constraint_jacobian, mass_and_bias, palm_quantities
+from controller.layout import PARAMS, Layout
+
+#: Input of the compiled model functions: task-space state, torques, parameters, rolling
+#: constants c_i and the external wrench W of Eq. (6).
+X = Layout(zeta=5, zeta_dot=5, tau=6, p=PARAMS.size, c=2, w=NW)
+#: Output of ``task_space``: Eq. (7) f, g; Eqs. (8), (12) a, b (F_1) and a2, b2 (F_2); e12;
+#: the full coordinates and their rates; the IK cosines (reach).
+TERMS = Layout(f=5, g=(5, 6), a=2, b=(2, 6), a2=2, b2=(2, 6), e12=2, q=9, qd=9, cos2=2)
+#: Output of ``control_terms``: Phi of Eq. (25), the Lie derivatives L, the model's
+#: zeta_ddot, y2 = e12' F_1 (Eq. (23)), F_1, F_2 and e12.
+CONTROL = Layout(Phi=(6, 6), L=6, z3=5, y2=1, F1=2, F2=2, e12=2)
 
 
 def q_of_zeta(zeta, p, c, branches):
@@ -56,13 +67,13 @@ def q_of_zeta(zeta, p, c, branches):
 
 def build_task_space(branches: tuple[int, int]):
     """Compile the task-space model and the Lie derivatives the controller needs."""
-    x = ca.SX.sym("x", 5 + 5 + 6 + 33 + 2)
-    zeta, zd, tau, p, c = ca.vertsplit(x, [0, 5, 10, 16, 49, 51])
+    x, v = X.symbols()
+    zeta, zd, tau, p, c, w = v["zeta"], v["zeta_dot"], v["tau"], v["p"], v["c"], v["w"]
     q, cos2 = q_of_zeta(zeta, p, c, branches)
     J = ca.jacobian(q, zeta)
     qd = J @ zd
     Jdzd = ca.jtimes(qd, zeta, zd)  # J_dot zeta_dot
-    M, h = mass_and_bias(q, qd, p)
+    M, h = mass_and_bias(q, qd, p, w)  # Eqs. (5)-(6) with the external wrench W
     B = B_matrix()
     U = J.T @ M @ J  # Eq. (11)
     f = -ca.solve(U, J.T @ (h + M @ Jdzd))  # Eq. (7)
@@ -81,10 +92,8 @@ def build_task_space(branches: tuple[int, int]):
     e = P2 - P1
     e12 = e / ca.norm_2(e)
 
-    model = ca.Function(
-        "task_space", [x],
-        [ca.vertcat(*[ca.vec(o) for o in (f, g, a, b, a2, b2, e12, q, qd, cos2)])],
-    )
+    model = ca.Function("task_space", [x], [TERMS.stack(
+        f=f, g=g, a=a, b=b, a2=a2, b2=b2, e12=e12, q=q, qd=qd, cos2=cos2)])
 
     # Section 3.2: state x = (zeta, zeta_dot, tau), xi = (zeta_dot, f + g tau, 0), eta = (0, 0, I).
     x12 = ca.vertcat(zeta, zd)
@@ -93,10 +102,8 @@ def build_task_space(branches: tuple[int, int]):
     L3y1 = ca.jtimes(zdd, x12, xi12)  # L_xi^3 y1 (the tau part of xi is zero)
     L1y2 = ca.jtimes(y2, x12, xi12)  # L_xi y2
     Phi = ca.vertcat(g, ca.jacobian(y2, tau))  # decoupling matrix, Eq. (25)
-    control = ca.Function(
-        "control_terms", [x],
-        [ca.vertcat(*[ca.vec(o) for o in (Phi, L3y1, L1y2, zdd, y2, F1, F2, e12)])],
-    )
+    control = ca.Function("control_terms", [x], [CONTROL.stack(
+        Phi=Phi, L=ca.vertcat(L3y1, L1y2), z3=zdd, y2=y2, F1=F1, F2=F2, e12=e12)])
     return model, control
 
 
@@ -137,6 +144,7 @@ class TaskSpaceModel:
         self.system = system
         self.p = system.vector()
         self.c = np.asarray(c, dtype=float)
+        self.wrench = np.zeros(NW)  # W of Eq. (6) the model assumes; set per control tick
         self.branches = tuple(int(b) for b in branches)
         from controller._casadi import FastFunction
 
@@ -144,21 +152,25 @@ class TaskSpaceModel:
         self._model, self._control = FastFunction(model), FastFunction(control)
 
     def terms(self, zeta, zeta_dot) -> TaskSpaceTerms:
-        x = np.concatenate([zeta, zeta_dot, np.zeros(6), self.p, self.c])
+        x = X.pack(zeta=zeta, zeta_dot=zeta_dot, tau=np.zeros(6), p=self.p, c=self.c,
+                   w=self.wrench)
         o = self._model(x)
-        f, g, a, b = o[0:5], o[5:35].reshape(6, 5).T, o[35:37], o[37:49].reshape(6, 2).T
-        a2, b2, e12 = o[49:51], o[51:63].reshape(6, 2).T, o[63:65]
-        q, qd, cos2 = o[65:74], o[74:83], o[83:85]
+        cos2 = TERMS.get(o, "cos2")
         if np.any(np.abs(cos2) > 1):
-            raise ValueError(f"task-space point out of reach of the arms (cos theta_2 = {cos2.ravel()})")
-        return TaskSpaceTerms(f, g, a, b, a2, b2, e12, q, qd)
+            from controller.errors import ReachError
+
+            raise ReachError(f"task-space point out of reach of the arms "
+                             f"(cos theta_2 = {cos2.ravel()})")
+        return TaskSpaceTerms(*(TERMS.get(o, k) for k in
+                                ("f", "g", "a", "b", "a2", "b2", "e12", "q", "qd")))
 
     def control_terms(self, zeta, zeta_dot, tau):
         """(Phi, L, z3, y2, F1, F2, e12) of Eqs. (22)-(25), numpy arrays."""
-        x = np.concatenate([zeta, zeta_dot, tau, self.p, self.c])
+        x = X.pack(zeta=zeta, zeta_dot=zeta_dot, tau=tau, p=self.p, c=self.c, w=self.wrench)
         o = self._control(x)
-        Phi = o[0:36].reshape(6, 6).T  # CasADi is column-major
-        return Phi, o[36:42], o[42:47], float(o[47]), o[48:50], o[50:52], o[52:54]
+        return (CONTROL.get(o, "Phi"), CONTROL.get(o, "L"), CONTROL.get(o, "z3"),
+                float(CONTROL.get(o, "y2")[0]), CONTROL.get(o, "F1"), CONTROL.get(o, "F2"),
+                CONTROL.get(o, "e12"))
 
     def q(self, zeta) -> np.ndarray:
         return self.terms(zeta, np.zeros(5)).q

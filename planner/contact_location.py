@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
+from planner.grasp import friction_angles
 from planner.shapes import Circle, SupportShape
 
 NEWTON_TOL = 1e-13  # residual relative to the load scale [-]
@@ -309,11 +310,6 @@ def forces_at_contacts(shape, phi1, phi2, f_r, m_r, f_cc, phi_o, critical: int =
     b = np.column_stack([f_r, m_r, f_cc])
     x = np.linalg.solve(A, b[..., None])[..., 0]
     return x[:, :2], x[:, 2:], e
-
-
-def friction_angles(f, n):
-    """Signed angle from the normal n to the force f [rad]."""
-    return np.arctan2(cross2(n, f), _dot(n, f))
 
 
 def _minimax_objective(shape, P, f_r, m_r, f_cc, phi_o):

@@ -259,6 +259,71 @@ class BackendOptions(_Model):
     warm_start: bool = Field(True, description="Warm-start each solve from the previous sample.")
 
 
+# --------------------------------------------------------------------------- arms
+
+_LinkVec = tuple[_range(hi=1e3, gt=0.0), _range(hi=1e3, gt=0.0), _range(hi=1e3, gt=0.0)]
+_NonNegVec = tuple[_range(0.0, 1e6), _range(0.0, 1e6), _range(0.0, 1e6)]
+_JointRange = tuple[_range(-1e3, 1e3), _range(-1e3, 1e3)]
+
+
+def _arm_defaults(k: int) -> dict:
+    from planner.arms import DEFAULT_ELBOWS, robot1, robot2
+
+    a = (robot1, robot2)[k]()
+    return dict(base=list(a.base), lengths=a.lengths, masses=a.masses, com=a.com,
+                inertia=a.inertia, torque_constant=a.torque_constant,
+                friction_constant=a.friction_constant, elbow=DEFAULT_ELBOWS[k])
+
+
+class ArmModel(_Model):
+    """One planar 3-R arm with a flat palm (Appendix B, Table 1; Figure 2)."""
+
+    base: Vec2 = Field(..., description="Position of joint 1 in the world [m].")
+    lengths: _LinkVec = Field(..., description="Link lengths l_1, l_2, l_3 [m].")
+    masses: _LinkVec = Field(..., description="Link masses [kg].")
+    com: _NonNegVec = Field(
+        ..., description="Distance of each link's centre of mass from its proximal joint [m].")
+    inertia: _NonNegVec = Field(
+        ..., description="Link inertia about its centre of mass, normal to the plane [kg m^2].")
+    torque_constant: tuple[float, float, float] = Field(
+        (1.0, 1.0, 1.0), description="DAC units per N m (simulator's quantisation only) [1/(N m)].")
+    friction_constant: tuple[float, float, float] = Field(
+        (0.0, 0.0, 0.0), description="Coulomb friction in DAC units (simulator's experiment only).")
+    elbow: Literal[-1, 1] = Field(..., description="Elbow branch: the sign of theta_2.")
+    joint_limits: list[_JointRange] | None = Field(
+        None, min_length=3, max_length=3,
+        description="[lower, upper] of each joint angle theta_j [rad], relative joint angles.")
+    torque_limits: _NonNegVec | None = Field(
+        None, description="Largest |tau_j| of each joint [N m].")
+
+    @model_validator(mode="after")
+    def _limits(self) -> ArmModel:
+        for j, (lo, hi) in enumerate(self.joint_limits or []):
+            if lo >= hi:
+                raise ValueError(f"joint_limits.{j}: lower {lo} is not below upper {hi}")
+        if any(abs(k) < 1e-12 for k in self.torque_constant):
+            raise ValueError("torque_constant: must not be zero")
+        return self
+
+    def params(self):
+        """As :class:`planner.arms.ArmParams`."""
+        from planner.arms import ArmParams
+
+        return ArmParams(base=tuple(self.base), lengths=tuple(self.lengths),
+                         masses=tuple(self.masses), com=tuple(self.com),
+                         inertia=tuple(self.inertia), torque_constant=tuple(self.torque_constant),
+                         friction_constant=tuple(self.friction_constant))
+
+
+class RobotsModel(_Model):
+    """The two arms holding the object; default: the paper's PUMA 250s of Table 1."""
+
+    arm1: ArmModel = Field(default_factory=lambda: ArmModel(**_arm_defaults(0)),
+                           description="Robot 1 (palm 1, contact 1); default base (0, 0).")
+    arm2: ArmModel = Field(default_factory=lambda: ArmModel(**_arm_defaults(1)),
+                           description="Robot 2 (palm 2, contact 2); default base (0.4, 0).")
+
+
 class PlanRequest(_Model):
     """Plan contact locations and forces along an object trajectory (Section 4)."""
 
@@ -286,6 +351,12 @@ class PlanRequest(_Model):
     backend: str = Field("closed-form", description="Force-allocation backend; see GET /v1/backends.")
     backend_options: BackendOptions = Field(
         default_factory=BackendOptions, description="Tolerances and limits for the backend."
+    )
+    robots: RobotsModel | None = Field(
+        default_factory=RobotsModel,
+        description="The arms: joint angles, torques, reach and link clearance are planned "
+        "for them (default: the paper's two arms of Table 1); null plans the object and "
+        "contacts only (no arm columns, no arm checks).",
     )
 
     @model_validator(mode="after")
@@ -391,6 +462,11 @@ class Status(str, Enum):
     time_limit = "time_limit"
     numerical_error = "numerical_error"
     failed = "failed"
+    # the arms cannot realise the planned motion and forces (planner.reach)
+    torque_limit = "torque_limit"
+    joint_limit = "joint_limit"
+    collision = "collision"
+    unreachable = "unreachable"
 
     @property
     def is_infeasible(self) -> bool:
@@ -400,7 +476,8 @@ class Status(str, Enum):
     def worst(cls, statuses) -> "Status":
         """The worst of some statuses (or their string values): infeasible last."""
         order = [cls.optimal, cls.inaccurate, cls.max_iterations, cls.time_limit,
-                 cls.numerical_error, cls.failed, cls.infeasible_inaccurate, cls.infeasible]
+                 cls.numerical_error, cls.failed, cls.torque_limit, cls.joint_limit,
+                 cls.collision, cls.unreachable, cls.infeasible_inaccurate, cls.infeasible]
         return max((cls(s) for s in statuses), key=order.index)
 
 
@@ -414,6 +491,10 @@ class SampleStatus(str, Enum):
     inaccurate = "inaccurate"  # the solver's answer misses its tolerance
     infeasible = "infeasible"
     solver_failed = "solver_failed"
+    unreachable = "unreachable"  # a palm pose is out of its arm's reach
+    collision = "collision"  # link 1 or 2 of an arm overlaps the object
+    joint_limit = "joint_limit"  # a joint angle leaves robots.armN.joint_limits
+    torque_limit = "torque_limit"  # a joint torque exceeds robots.armN.torque_limits
 
 
 def _validate_statuses(value):
@@ -530,9 +611,40 @@ class Plan(_Model):
     )
     resultant_force: Column2 = Field(..., description="f_r of Eq. (29) [N].")
     resultant_moment: Column = Field(..., description="m_r of Eq. (30) [N m].")
+    external_wrench: Column3 = Field(
+        ..., description="External wrench on the object (f_x [N], f_y [N], moment [N m]).")
+    theta1: Column3 | None = Field(None, description="Joint angles of arm 1 (relative) [rad].")
+    theta2: Column3 | None = Field(None, description="Joint angles of arm 2 (relative) [rad].")
+    theta1_dot: Column3 | None = Field(None, description="d theta1 / dt [rad/s].")
+    theta2_dot: Column3 | None = Field(None, description="d theta2 / dt [rad/s].")
+    theta1_ddot: Column3 | None = Field(None, description="d^2 theta1 / dt^2 [rad/s^2].")
+    theta2_ddot: Column3 | None = Field(None, description="d^2 theta2 / dt^2 [rad/s^2].")
+    tau1: Column3 | None = Field(
+        None, description="Joint torques of arm 1 that realise the planned motion with the "
+        "planned palm force, Eq. (5): tau = D theta'' + b + J_P' f_1 (f_1: palm on object) [N m].")
+    tau2: Column3 | None = Field(None, description="Joint torques of arm 2, as tau1 [N m].")
+    reach_margin1: Column | None = Field(
+        None, description="Distance of arm 1's wrist inside its reachable annulus; negative: "
+        "out of reach [m].")
+    reach_margin2: Column | None = Field(None, description="As reach_margin1, arm 2 [m].")
+    link_clearance1: Column | None = Field(
+        None, description="Smallest gap between links 1-2 of arm 1 and the object; negative: "
+        "overlap [m].")
+    link_clearance2: Column | None = Field(None, description="As link_clearance1, arm 2 [m].")
     sample_status: SampleStatusColumn = Field(..., description="Outcome of each sample.")
-    diagnosis: Diagnosis | None = Field(None, description="The first infeasible sample, if any.")
+    diagnosis: Diagnosis | None = Field(
+        None, description="The first sample that is infeasible or that the arms cannot realise.")
+    warnings: list[str] = Field(
+        default_factory=list, description="What a reader of the summary must know: samples "
+        "not ok by kind (force closure failing, critical force raised, singular, ...).")
     solver: SolverInfo = Field(..., description="What the backend did.")
+
+    def feasible(self) -> np.ndarray:
+        """Samples whose forces were found and that the arms can realise (bool, N)."""
+        bad = {SampleStatus.infeasible.value, SampleStatus.solver_failed.value,
+               SampleStatus.unreachable.value, SampleStatus.collision.value,
+               SampleStatus.joint_limit.value, SampleStatus.torque_limit.value}
+        return ~np.isin(np.asarray(self.sample_status), list(bad))
 
     def array(self, name: str) -> np.ndarray:
         """A column as a numpy array (N, or N x 2 / N x 3)."""

@@ -18,9 +18,11 @@ import numpy as np
 
 from planner.allocation import build_problem, diagnose, residuals
 from planner.backends import get_backend
-from planner.contact_location import contact_geometry, friction_angles, plan_contacts
+from planner import grasp
+from planner.contact_location import contact_geometry, plan_contacts
 from planner.errors import SolverError
 from planner.models import (
+    Diagnosis,
     Plan,
     PlanRequest,
     SampledTrajectory,
@@ -29,7 +31,8 @@ from planner.models import (
     Status,
     as_request,
 )
-from planner.resultant import resultant
+from planner.grasp import resultant
+from planner.reach import arm_checks, arm_motion
 from planner.shapes import shape_from_model
 from planner.trajectory import per_sample, pose_samples
 
@@ -72,6 +75,8 @@ class PlanContext:
     n1: np.ndarray
     n2: np.ndarray
     problem: object  # ForceProblem
+    wrench: np.ndarray | None = None  # (N, 3) external wrench [N, N, N m]
+    shape: object = None  # SupportShape
 
 
 def prepare(req: PlanRequest) -> PlanContext:
@@ -98,7 +103,7 @@ def prepare(req: PlanRequest) -> PlanContext:
         f_r[0], m_r[0][:, None], reference=centre, critical_force=f_cc[0],
         cone="exact", facets=req.backend_options.cone_facets,
     )
-    return PlanContext(req, t, pose, f_r, m_r, f_cc, cp, p1, p2, n1, n2, problem)
+    return PlanContext(req, t, pose, f_r, m_r, f_cc, cp, p1, p2, n1, n2, problem, wrench[0], shape)
 
 
 def assemble(ctx: PlanContext, sol, name: str) -> Plan:
@@ -110,24 +115,38 @@ def assemble(ctx: PlanContext, sol, name: str) -> Plan:
     found = np.all(np.isfinite(x), axis=1)
     xs = np.where(found[:, None], x, 0.0)
     f1, f2 = xs[:, :2], xs[:, 2:]
-    e12 = (p2 - p1) / np.linalg.norm(p2 - p1, axis=1)[:, None]
-    a1 = np.einsum("ij,ij->i", f1, e12)
-    a2 = -np.einsum("ij,ij->i", f2, e12)
-    fcc = np.minimum(a1, a2)  # Eq. (19)
+    e12 = grasp.e12(p1, p2)
+    fcc = grasp.critical_force(f1, f2, e12)  # Eq. (19)
     nf1, nf2 = np.einsum("ij,ij->i", f1, n1), np.einsum("ij,ij->i", f2, n2)
-    alpha1, alpha2 = friction_angles(f1, n1), friction_angles(f2, n2)
-    cone = np.arctan(mu)
-    closure = (np.arccos(np.clip(np.einsum("ij,ij->i", e12, n1), -1, 1)) <= cone) & (
-        np.arccos(np.clip(-np.einsum("ij,ij->i", e12, n2), -1, 1)) <= cone
-    )  # Eq. (17)
-    margin = cone - np.maximum(np.abs(alpha1), np.abs(alpha2))
+    alpha1, alpha2 = grasp.friction_angles(f1, n1), grasp.friction_angles(f2, n2)
+    closure = grasp.force_closure(e12, n1, n2, mu)  # Eq. (17)
+    margin = np.arctan(mu) - np.maximum(np.abs(alpha1), np.abs(alpha2))
+
+    # the arms (planner.reach): joint motion, Eq. (5) torques, reach, clearance, limits
+    robots = ctx.req.robots
+    shape = ctx.shape if ctx.shape is not None else shape_from_model(ctx.req.object.shape)
+    arm_status, arm_first, arm_cols = np.full(len(t), "", dtype="<U16"), None, {}
+    if robots is not None:
+        motions = [
+            arm_motion(shape, arm.params(), arm.elbow, ctx.req.gravity, pose[:3], phi, f)
+            for arm, phi, f in (
+                (robots.arm1, (cp.phi1, cp.phi1_dot, cp.phi1_ddot), f1),
+                (robots.arm2, (cp.phi2, cp.phi2_dot, cp.phi2_ddot), f2))
+        ]
+        arm_status, arm_first = arm_checks(motions, robots, t)
+        for i, m in enumerate(motions, start=1):
+            arm_cols.update({f"theta{i}": m.theta, f"theta{i}_dot": m.theta_dot,
+                             f"theta{i}_ddot": m.theta_ddot, f"tau{i}": m.tau,
+                             f"reach_margin{i}": m.reach_margin,
+                             f"link_clearance{i}": m.link_clearance})
 
     infeasible = sol.infeasible()
     solved = found & np.isin(sol.status, [Status.optimal.value, Status.inaccurate.value])
     inaccurate = sol.status == Status.inaccurate.value
     sample_status = np.select(
-        [infeasible, ~solved, inaccurate, cp.singular, fcc > f_cc[0] + FCC_TOL, ~cp.exact],
-        [SampleStatus.infeasible.value, SampleStatus.solver_failed.value,
+        [infeasible, ~solved, arm_status != "", inaccurate, cp.singular,
+         fcc > f_cc[0] + FCC_TOL, ~cp.exact],
+        [SampleStatus.infeasible.value, SampleStatus.solver_failed.value, arm_status,
          SampleStatus.inaccurate.value, SampleStatus.singular.value,
          SampleStatus.critical_force_raised.value, SampleStatus.no_exact_solution.value],
         SampleStatus.ok.value,
@@ -143,10 +162,18 @@ def assemble(ctx: PlanContext, sol, name: str) -> Plan:
                 "message": f"{len(bad)} of {len(t)} samples infeasible, first at "
                            f"t = {t[bad[0]]:.4g} s: {diagnosis.message}",
             })
+    if arm_first is not None and (diagnosis is None or arm_first[0] < diagnosis.sample):
+        i, k, constraint, violation, message = arm_first
+        n_arm = int(np.count_nonzero(arm_status != ""))
+        diagnosis = Diagnosis(contact=k, constraint=constraint, violation=violation,
+                              sample=i, t=float(t[i]),
+                              message=f"{n_arm} of {len(t)} samples not realisable by the "
+                                      f"arms, first: {message}")
     cached = sol.extras.get("residuals")
     bal, viol = cached if cached is not None and found.all() else residuals(problem, xs)
     ok = found
     counts = {s.value: int(c) for s in Status if (c := np.count_nonzero(sol.status == s.value))}
+    plan_status = Status.worst(list(counts) + [Status(a) for a in set(arm_status.tolist()) - {""}])
     info = SolverInfo(
         backend=name, solver=sol.solver, solver_version=sol.solver_version,
         build_time_s=sol.build_time_s, solve_time_s=sol.solve_time_s,
@@ -163,7 +190,7 @@ def assemble(ctx: PlanContext, sol, name: str) -> Plan:
         return a
 
     return Plan.model_construct(
-        status=Status.worst(counts),
+        status=plan_status,
         t=rows(t), pose=rows(pose[0]), pose_dot=rows(pose[1]), pose_ddot=rows(pose[2]),
         pose_dddot=rows(pose[3]),
         phi1=rows(cp.phi1), phi2=rows(cp.phi2), phi1_dot=rows(cp.phi1_dot),
@@ -173,5 +200,39 @@ def assemble(ctx: PlanContext, sol, name: str) -> Plan:
         normal_force2=rows(nf2), friction_angle1=rows(alpha1), friction_angle2=rows(alpha2),
         force_closure=rows(closure), friction_margin=rows(margin),
         resultant_force=rows(f_r[0]), resultant_moment=rows(m_r[0]),
+        external_wrench=rows(ctx.wrench if ctx.wrench is not None else np.zeros((len(t), 3))),
+        **{k: rows(v) for k, v in arm_cols.items()},
+        warnings=plan_warnings(sample_status, closure, t),
         sample_status=rows(sample_status), diagnosis=diagnosis, solver=info,
     )
+
+
+_WARNINGS = {
+    SampleStatus.infeasible.value: "no forces within the friction cones (zero-filled)",
+    SampleStatus.solver_failed.value: "the solver gave no answer (zero-filled)",
+    SampleStatus.unreachable.value: "a palm out of its arm's reach",
+    SampleStatus.collision.value: "a link of an arm overlaps the object",
+    SampleStatus.joint_limit.value: "a joint outside its limits",
+    SampleStatus.torque_limit.value: "a joint torque above its limit",
+    SampleStatus.inaccurate.value: "the solver missed its tolerance",
+    SampleStatus.singular.value: "f_r vanishes or reverses: the contacts jump (Figure 6)",
+    SampleStatus.critical_force_raised.value: "the cones needed f_cc above f_cc^d",
+    SampleStatus.no_exact_solution.value: "Eqs. (31)-(34) have no root: friction carries m_r",
+}
+
+
+def plan_warnings(sample_status: np.ndarray, closure: np.ndarray, t: np.ndarray) -> list[str]:
+    """One sentence per kind of sample that is not ``ok``, and for Eq. (17) failing."""
+    n = len(t)
+    out = []
+    for code, what in _WARNINGS.items():
+        bad = np.flatnonzero(sample_status == code)
+        if len(bad):
+            out.append(f"{code}: {len(bad)} of {n} samples, first at t = {t[bad[0]]:.4g} s "
+                       f"({what})")
+    open_ = np.flatnonzero(~np.asarray(closure, dtype=bool))
+    if len(open_):
+        out.append(f"force_closure: Eq. (17) fails at {len(open_)} of {n} samples, first at "
+                   f"t = {t[open_[0]]:.4g} s (the grasp holds by the planned forces only, "
+                   "not robust to disturbances, Figure 5(b))")
+    return out

@@ -24,8 +24,8 @@ def test_register_adds_simulate_with_its_options():
     args = _parser().parse_args(["simulate", "--scenario", "experiment", "--no-feedforward",
                                  "--duration", "0.5", "--seed", "3", "-o", "out"])
     assert args.command == "simulate" and args.scenario == "experiment"
-    assert args.feedforward is False and args.duration == 0.5 and args.seed == 3
-    assert _parser().parse_args(["simulate", "-o", "x", "--feedforward"]).feedforward is True
+    assert args.feedforward_phi is False and args.duration == 0.5 and args.seed == 3
+    assert _parser().parse_args(["simulate", "-o", "x", "--feedforward"]).feedforward_phi is True
 
 
 def test_simulate_writes_metrics_trajectory_and_figures(tmp_path):

@@ -83,7 +83,7 @@ def test_energy_conserved_without_gravity_and_torque():
     E0 = plant.energy(q, qd)
     Es = []
     for k in range(2000):
-        q, qd, _, _ = plant.step(k * 1e-3, q, qd, np.zeros(6), 1e-3)
+        q, qd, _, _ = plant.advance(k * 1e-3, q, qd, np.zeros(6), 1e-3)
         Es.append(plant.energy(q, qd))
     assert E0 > 1e-3
     assert np.max(np.abs(np.array(Es) - E0)) / E0 < 1e-6

@@ -243,7 +243,8 @@ def test_a_degenerate_sample_does_not_change_the_others():
 def test_closed_form_stays_accurate_under_heavy_loads(short_request, mass):
     """f_cc^d << |f_r| brings the contacts together (Figure 5(b)) and squares the
     conditioning of the normal equations; the closed form refines and checks itself."""
-    req = {**short_request, "object": {"shape": {"kind": "circle", "radius": 0.11}, "mass": mass}}
+    req = {**short_request, "object": {"shape": {"kind": "circle", "radius": 0.11}, "mass": mass},
+           "robots": None}  # the forces only: at 1e2 kg the palms are out of the arms' reach
     ref = planner.plan(req, backend="qpsolvers:quadprog")
     got = planner.plan(req)
     load = mass * 9.81

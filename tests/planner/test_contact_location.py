@@ -178,6 +178,7 @@ def test_weightless_oscillation_flags_the_resultant_reversal(paper_request):
     req = copy.deepcopy(paper_request)
     req["gravity"] = [0.0, 0.0]
     req["trajectory"]["rate"] = 100.0
+    req["robots"] = None  # the contact rule alone: the turned palms are out of the arms' reach
     plan = planner.plan(req)
     t = plan.array("t")
     flagged = t[plan.sample_status == "singular"]
@@ -199,6 +200,7 @@ def test_property_ellipse_static_grasp_satisfies_eq31_34(a, b, phi_o, fcc):
         "critical_force": fcc,
         "trajectory": {"kind": "sinusoid", "amplitude": 0.0, "phi": phi_o, "duration": 0.02,
                        "rate": 100.0},
+        "robots": None,  # Eqs. (31)-(34) alone; the arms' reach is tested in test_reach.py
     }
     plan = planner.plan(req)
     ok = plan.sample_status == "ok"

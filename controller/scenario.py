@@ -1,0 +1,214 @@
+"""Simulation scenarios: one validated schema for files, the CLI and Python.
+
+A scenario is the plan request (:class:`planner.models.PlanRequest`, validated
+by the planner itself) plus the simulation fields below. Files are JSON
+objects with an optional ``base`` (``"paper"`` or ``"experiment"``), whose
+fields they override; ``request`` replaces the base's request as a whole.
+CLI flags carry the same names (``--feedforward-phi`` for ``feedforward_phi``).
+
+Any bad field raises :class:`controller.errors.ScenarioError` naming the field
+(``request.object.shape.radius: ...``, ``duration: ...``), with the planner's
+wording.
+
+Scenarios (Section 5 of Paljug, Yun, Kumar 1992)
+------------------------------------------------
+``paper`` (Section 5.1): the request of ``examples/paper.json`` (Eq. (35),
+T_m = 4 s, y_O = 0.3 m, f_cc^d = 10 N), 8 s, the same parameters in plant and
+controller. It starts at rest at the planned initial configuration with the
+contacts at the palm centres and the torques that hold the arms and the ball
+with a squeeze ``initial_squeeze`` [N] below f_cc^d (see
+:data:`DEFAULT_PAPER_SQUEEZE`), so that f_cc rises as the first-order system of
+Figure 9(a). ``initial_offset`` (3,) [m, m, rad] displaces the object's start.
+
+``experiment`` (Section 5.2): f_cc^d = 12 N and what made the real system
+differ: model parameter errors (object mass and link masses, centres of mass
+and inertias off by a fraction drawn in [10 %, 20 %] with random sign),
+Coulomb joint friction and DAC torque quantisation from Table 1 (compensated by
+the controller with its own friction estimate, off by the same kind of
+fraction), noisy tactile contact locations (which the object pose is estimated
+from) and a noisy force sensor on robot 1 only (the force loop uses its
+e12' F_1). Everything random is drawn from ``seed``.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import ConfigDict, Field, ValidationError
+from pydantic.dataclasses import dataclass
+
+from controller.errors import ScenarioError, field_path
+from planner.errors import ProblemError
+from planner.models import CircleShape, PlanRequest, as_request
+from planner.paper import paper_request
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+PAPER_REQUEST: dict[str, Any] = paper_request()  # examples/paper.json, Section 5.1
+
+#: Initial squeeze f_cc(0) of the paper scenario, as a fraction of the ball's weight W.
+#: At the plan's initial palm angles (which already lean for the start's x
+#: acceleration, 0.49 m/s^2) a static f_cc = W/2 = 2.11 N puts the contact forces
+#: 32.7 deg (contact 1) and 30.6 deg (contact 2) off their normals, outside the
+#: 26.6 deg cone of mu = 0.5: both contacts slip from t = 0. The smallest squeeze
+#: that does not slip in the simulated start is 2.62 N = 0.62 W; the default
+#: 0.75 W = 3.16 N starts 21.4 deg off the normal, inside the cone with a margin.
+DEFAULT_PAPER_SQUEEZE = 0.75
+
+Fraction = Annotated[float, Field(ge=0.0, lt=1.0, allow_inf_nan=False)]
+FractionRange = tuple[Fraction, Fraction]
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+
+@dataclass(config=ConfigDict(extra="forbid", allow_inf_nan=False))
+class Scenario:
+    """Everything a run needs. Units: SI; fractions are relative errors [-].
+
+    Attributes
+    ----------
+    name: a label for outputs.
+    request: the plan request (a JSON object of :class:`planner.models.PlanRequest`);
+        the simulator holds a ball, so its object must be a circle.
+    duration: simulated time [s]; None: the plan's span.
+    control_rate: rate of the digital controller [Hz].
+    substeps: RK4 steps of the plant per control period.
+    position_integral: add integral action to the position loop (not in the paper).
+    torque_hold: torque held over each period: "midpoint" (tau + u dt / 2) or "state".
+    feedforward_phi: feed the planned phi_1, phi_2 rates forward (off in the paper).
+    initial_squeeze: f_cc at t = 0 [N]; None: DEFAULT_PAPER_SQUEEZE x the weight.
+    initial_offset: start of the object off the plan (x [m], y [m], phi_O [rad]).
+    palm_half_length: half-width of each palm [m]; contact beyond it is an event.
+    model_error: range of the controller's parameter errors (fractions, random sign).
+    coulomb_friction: joint Coulomb friction in the plant (Table 1).
+    friction_compensation: the controller adds its estimate of the joint friction.
+    friction_estimate_error: range of the error of that estimate (fractions).
+    friction_smoothing: tanh width of the Coulomb model [rad/s].
+    quantize_torque: round torques to one DAC count (Table 1 torque constants).
+    tactile_noise: standard deviation of the tactile contact-location noise [m].
+    force_noise: standard deviation of robot 1's force-sensor noise [N].
+    force_from_sensor: the force loop uses robot 1's sensor instead of the model.
+    seed: seed of every random draw.
+    """
+
+    name: str = "paper"
+    request: dict = Field(default_factory=lambda: copy.deepcopy(PAPER_REQUEST))
+    duration: Annotated[float, Field(gt=0.0, le=1e4)] | None = None
+    control_rate: Annotated[float, Field(ge=10.0, le=1e5)] = 1000.0
+    substeps: Annotated[int, Field(ge=1, le=100)] = 1
+    position_integral: bool = False
+    torque_hold: Literal["midpoint", "state"] = "midpoint"
+    feedforward_phi: bool = False
+    initial_squeeze: Annotated[float, Field(ge=-1e4, le=1e4)] | None = None
+    initial_offset: tuple[Finite, Finite, Finite] = (0.0, 0.0, 0.0)
+    palm_half_length: Annotated[float, Field(gt=0.0, le=10.0)] = 0.075
+    model_error: FractionRange = (0.0, 0.0)
+    coulomb_friction: bool = False
+    friction_compensation: bool = True
+    friction_estimate_error: FractionRange = (0.0, 0.0)
+    friction_smoothing: Annotated[float, Field(gt=0.0, le=10.0)] = 0.01
+    quantize_torque: bool = False
+    tactile_noise: Annotated[float, Field(ge=0.0, le=0.1)] = 0.0
+    force_noise: Annotated[float, Field(ge=0.0, le=1e3)] = 0.0
+    force_from_sensor: bool = False
+    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
+
+    def __post_init__(self):
+        for name in ("model_error", "friction_estimate_error"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise ScenarioError(name, f"lower bound {lo} is above upper bound {hi}")
+        try:
+            req = as_request(PlanRequest, self.request)
+        except ProblemError as exc:
+            raise ScenarioError(f"request.{exc.field}" if exc.field else "request",
+                                exc.message) from None
+        if not isinstance(req.object.shape, CircleShape):
+            raise ScenarioError("request.object.shape.kind", "the simulator holds a ball: "
+                                f"only 'circle' is simulated, got {req.object.shape.kind!r}")
+        object.__setattr__(self, "plan_request", req)
+
+    def to_dict(self) -> dict:
+        """The scenario as a JSON-ready dict (the format of scenario files)."""
+        from dataclasses import asdict
+
+        return json.loads(json.dumps(asdict(self)))
+
+
+FIELDS = tuple(Scenario.__dataclass_fields__)
+
+
+def make_scenario(base: Scenario | None = None, **fields) -> Scenario:
+    """A validated scenario: ``base`` (default: a fresh ``paper``) with ``fields`` replaced.
+
+    Raises :class:`ScenarioError` naming the first bad field.
+    """
+    from dataclasses import asdict
+
+    data = asdict(base) if base is not None else {}
+    data.update(fields)
+    try:
+        return Scenario(**data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        inner = (err.get("ctx") or {}).get("error")
+        if isinstance(inner, ScenarioError):  # raised by __post_init__
+            raise ScenarioError(inner.field, inner.message) from None
+        path = field_path(err["loc"])
+        if err["type"] == "unexpected_keyword_argument":
+            raise ScenarioError(path, f"unknown field; the fields are {', '.join(FIELDS)}") from None
+        raise ScenarioError(path, err["msg"]) from None
+    except TypeError as exc:  # not a keyword-mapping at all
+        raise ScenarioError("", str(exc)) from None
+
+
+def experiment_request() -> dict:
+    """The paper's request with f_cc^d = 12 N (Section 5.2)."""
+    r = copy.deepcopy(PAPER_REQUEST)
+    r["critical_force"] = 12.0
+    return r
+
+
+def preset(name: str) -> Scenario:
+    """``paper`` or ``experiment`` (module docstring), or a scenario file (see :func:`load`)."""
+    if name == "paper":
+        f = EXAMPLES / "paper.json"
+        req = json.loads(f.read_text()) if f.exists() else PAPER_REQUEST
+        return make_scenario(name="paper", request=req)
+    if name == "experiment":
+        return make_scenario(name="experiment", request=experiment_request(),
+                             model_error=(0.1, 0.2), coulomb_friction=True,
+                             friction_estimate_error=(0.1, 0.2), quantize_torque=True,
+                             tactile_noise=1e-3, force_noise=0.2, force_from_sensor=True,
+                             substeps=2)
+    return load(name)
+
+
+def from_dict(data: Any, default_name: str = "scenario") -> Scenario:
+    """A scenario from a JSON object: optional ``base``, then any fields to override."""
+    if not isinstance(data, dict):
+        raise ScenarioError("", f"a scenario is a JSON object, got {type(data).__name__}")
+    data = dict(data)
+    base = data.pop("base", "paper")
+    if base not in ("paper", "experiment"):
+        raise ScenarioError("base", f"must be 'paper' or 'experiment', got {base!r}")
+    data.setdefault("name", default_name)
+    return make_scenario(preset(base), **data)
+
+
+def load(path: str | Path) -> Scenario:
+    """A scenario file (JSON); any problem is one :class:`ScenarioError`."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except FileNotFoundError:
+        raise ScenarioError("scenario", f"no scenario {str(path)!r}: use paper, experiment "
+                            "or a JSON file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError("scenario", f"cannot read {str(path)!r}: {exc}") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ScenarioError("scenario", f"{p.name} is not JSON: {exc}") from None
+    return from_dict(data, p.stem)
