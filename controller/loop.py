@@ -111,8 +111,8 @@ class PaperController:
         self.ctrl.model.wrench = ref.wrench
         e12_m, _ = disc_e12(obs.zeta[3], obs.zeta[4])
         e12_d, e12_d_dot = disc_e12(ref.zeta[3], ref.zeta[4], ref.zeta_dot[3], ref.zeta_dot[4])
-        f_r = m * (ref.zeta_ddot[:2] - g) - ref.wrench[:2]  # Eq. (29) with the model's mass
-        f_r_dot = m * ref.zeta_dddot[:2] - ref.wrench_dot[:2]
+        f_r = grasp.resultant_force(m, ref.zeta_ddot[:2], g, ref.wrench[:2])  # model's mass
+        f_r_dot = grasp.resultant_force(m, ref.zeta_dddot[:2], 0 * g, ref.wrench_dot[:2])
         y2_d = float(grasp.f1_e12_setpoint(ref.f_cc_d, f_r, e12_m))  # Eq. (38)
         # e12 turns with the planned palm rates: fed forward only with them (off
         # reproduces the paper's loop)
@@ -234,11 +234,12 @@ def setup(sc: Scenario, plan_source=None, controller=None) -> Setup:
         DEFAULT_PAPER_SQUEEZE * weight
     model = TaskSpaceModel(est, c, branches)
     model.wrench = ref.wrench[0]
-    ctrl = NonlinearController(model, feedforward_phi=sc.feedforward_phi,
+    ctrl = NonlinearController(model, position_pole=sc.position_pole, force_pole=sc.force_pole,
+                               feedforward_phi=sc.feedforward_phi,
                                position_integral=sc.position_integral)
     if controller is None:
         e12_0, _ = disc_e12(zeta0[3], zeta0[4])
-        f_r0 = est.ball.mass * (0.0 - g) - ref.wrench[0, :2]  # at rest, Eq. (29)
+        f_r0 = grasp.resultant_force(est.ball.mass, np.zeros(2), g, ref.wrench[0, :2])  # at rest
         y2_0 = float(grasp.f1_e12_setpoint(squeeze, f_r0, e12_0))  # Eq. (38)
         tau0 = ctrl.holding_torque(zeta0, y2_0)
         controller = PaperController(ctrl, est, tau0, sc.torque_hold, sc.feedforward_phi)

@@ -25,7 +25,8 @@ def eq45_check(traj, true: System, est: System) -> dict[str, np.ndarray]:
     rdd_d = traj["zeta_d_ddot"][:, :2]
     f1 = traj["f1"]
     w_ext = traj["wrench"][:, :2] if "wrench" in traj else np.zeros_like(rdd)
-    f1d = grasp.f1_e12_setpoint(traj["f_cc_d"], md * (rdd_d - g) - w_ext, e12)  # Eq. (38)
+    f1d = grasp.f1_e12_setpoint(traj["f_cc_d"], grasp.resultant_force(md, rdd_d, g, w_ext),
+                                e12)  # Eq. (38)
     e_cc = traj["f_cc_d"] - traj["f_cc"]  # Eq. (39)
     e_1 = f1d - np.einsum("ij,ij->i", f1, e12)  # Eq. (40)
     e_r = rdd_d - rdd  # Eq. (41)

@@ -87,15 +87,13 @@ def reference_table(plan: dict, times: np.ndarray) -> ReferenceTable:
 
 
 def disc_e12(phi1, phi2, phi1_dot=0.0, phi2_dot=0.0):
-    """e12 and its rate for a disc held by palms at phi_1, phi_2 (P_i = r_O - R n_i).
+    """e12 and its rate for a disc held by palms at phi_1, phi_2 [rad], rates [rad/s].
 
-    e12 = (n_1 - n_2) / |n_1 - n_2| (:func:`planner.grasp.e12` of the contact points;
-    R cancels), e12' = (I - e12 e12') (n_1 - n_2)' / |n_1 - n_2|.
+    The contacts are P_i = r_O - R n_i (:func:`planner.grasp.e12` and
+    :func:`planner.grasp.e12_rate` of them; R and r_O cancel, so unit R is used).
     """
     n1 = np.array([np.cos(phi1), np.sin(phi1)])
     n2 = np.array([np.cos(phi2), np.sin(phi2)])
-    e = grasp.e12(-n1, -n2)
-    d = n1 - n2
-    d_dot = phi1_dot * np.array([-n1[1], n1[0]]) - phi2_dot * np.array([-n2[1], n2[0]])
-    e_dot = (d_dot - (e @ d_dot) * e) / np.linalg.norm(d)
-    return e, e_dot
+    n1_dot = phi1_dot * np.array([-n1[1], n1[0]])
+    n2_dot = phi2_dot * np.array([-n2[1], n2[0]])
+    return grasp.e12(-n1, -n2), grasp.e12_rate(-n1, -n2, -n1_dot, -n2_dot)

@@ -74,6 +74,8 @@ class Scenario:
     duration: simulated time [s]; None: the plan's span.
     control_rate: rate of the digital controller [Hz].
     substeps: RK4 steps of the plant per control period.
+    position_pole: closed-loop pole of each position chain, (s - pole)^3 [1/s] (Section 5: -10).
+    force_pole: closed-loop pole of the force chain [1/s] (Section 5: -10; 0 opens the loop).
     position_integral: add integral action to the position loop (not in the paper).
     torque_hold: torque held over each period: "midpoint" (tau + u dt / 2) or "state".
     feedforward_phi: feed the planned phi_1, phi_2 rates forward (off in the paper).
@@ -97,6 +99,8 @@ class Scenario:
     duration: Annotated[float, Field(gt=0.0, le=1e4)] | None = None
     control_rate: Annotated[float, Field(ge=10.0, le=1e5)] = 1000.0
     substeps: Annotated[int, Field(ge=1, le=100)] = 1
+    position_pole: Annotated[float, Field(ge=-1e3, lt=0.0)] = -10.0
+    force_pole: Annotated[float, Field(ge=-1e3, le=0.0)] = -10.0
     position_integral: bool = False
     torque_hold: Literal["midpoint", "state"] = "midpoint"
     feedforward_phi: bool = False
@@ -122,8 +126,11 @@ class Scenario:
         try:
             req = as_request(PlanRequest, self.request)
         except ProblemError as exc:
-            raise ScenarioError(f"request.{exc.field}" if exc.field else "request",
-                                exc.message) from None
+            field, message = exc.field, exc.message
+            message = message.removeprefix("Value error, ")  # a model-level check ...
+            if not field and ": " in message:  # ... names its field in the message
+                field, message = message.split(": ", 1)
+            raise ScenarioError(f"request.{field}" if field else "request", message) from None
         if not isinstance(req.object.shape, CircleShape):
             raise ScenarioError("request.object.shape.kind", "the simulator holds a ball: "
                                 f"only 'circle' is simulated, got {req.object.shape.kind!r}")

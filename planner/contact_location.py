@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from planner.grasp import friction_angles
+from planner.grasp import e12, friction_angles
 from planner.shapes import Circle, SupportShape
 
 NEWTON_TOL = 1e-13  # residual relative to the load scale [-]
@@ -265,8 +265,7 @@ def _other_holds(shape, z, f_cc, phi_o, critical, rtol=1e-9):
     """Eq. (34) for the non-critical contact (sign restored): it carries >= f_cc^d along e12."""
     n1, rho1, *_ = contact_geometry(shape, z[:, 0], phi_o)
     n2, rho2, *_ = contact_geometry(shape, z[:, 1], phi_o)
-    d = rho2 - rho1
-    e = d / np.linalg.norm(d, axis=1)[:, None]
+    e = e12(rho1, rho2)
     other = np.where(critical == 1, z[:, 2] * _dot(n1, e), -z[:, 3] * _dot(n2, e))
     return other >= f_cc * (1.0 - rtol)
 
@@ -297,8 +296,7 @@ def forces_at_contacts(shape, phi1, phi2, f_r, m_r, f_cc, phi_o, critical: int =
     n = len(phi1)
     _, rho1, *_ = contact_geometry(shape, phi1, phi_o)
     _, rho2, *_ = contact_geometry(shape, phi2, phi_o)
-    d = rho2 - rho1
-    e = d / np.linalg.norm(d, axis=1)[:, None]
+    e = e12(rho1, rho2)
     A = np.zeros((n, 4, 4))
     A[:, 0, 0] = A[:, 1, 1] = A[:, 0, 2] = A[:, 1, 3] = 1.0
     A[:, 2, 0], A[:, 2, 1] = -rho1[:, 1], rho1[:, 0]

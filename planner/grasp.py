@@ -33,6 +33,14 @@ def e12(p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
+def e12_rate(p1, p2, p1_dot, p2_dot) -> np.ndarray:
+    """Time derivative of e12 [1/s]: (I - e12 e12') (P_2' - P_1') / |P_2 - P_1|."""
+    d = np.asarray(p2, dtype=float) - np.asarray(p1, dtype=float)
+    d_dot = np.asarray(p2_dot, dtype=float) - np.asarray(p1_dot, dtype=float)
+    e = e12(p1, p2)
+    return (d_dot - _dot(e, d_dot)[..., None] * e) / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
 def interaction_force(f1: np.ndarray, f2: np.ndarray, e: np.ndarray) -> np.ndarray:
     """Interaction (squeeze) force f_I = (f_1 - f_2) . e12 [N], Eq. (18)."""
     return _dot(np.asarray(f1) - np.asarray(f2), e)  # Eq. (18)
@@ -62,6 +70,16 @@ def force_closure(e: np.ndarray, n1: np.ndarray, n2: np.ndarray, mu: float) -> n
         np.arccos(np.clip(-_dot(e, n2), -1, 1)) <= cone)  # Eq. (17)
 
 
+def resultant_force(mass, accel, gravity, w_f):
+    """f_r = m_O (r_O'' - g) - w_f [N], Eq. (29): the force the palms must supply.
+
+    ``accel`` (..., 2) [m/s^2], ``gravity`` (2,) [m/s^2], ``w_f`` (..., 2) the external
+    force besides gravity [N]. Its k-th time derivative is the same formula with the
+    (k + 2)-th pose derivative, zero gravity and the k-th derivative of w_f.
+    """
+    return mass * (np.asarray(accel) - np.asarray(gravity)) - np.asarray(w_f)  # Eq. (29)
+
+
 def resultant(mass: float, inertia: float, gravity, pose_d, wrench_d):
     """f_r and m_r the palms must supply, with their first two time derivatives.
 
@@ -82,11 +100,8 @@ def resultant(mass: float, inertia: float, gravity, pose_d, wrench_d):
     (f_r, f_r_dot, f_r_ddot) each (N, 2) [N, N/s, N/s^2], (m_r, m_r_dot, m_r_ddot) each (N,).
     """
     g = np.asarray(gravity, dtype=float)
-    f_r = (
-        mass * (pose_d[2][:, :2] - g) - wrench_d[0][:, :2],  # Eq. (29)
-        mass * pose_d[3][:, :2] - wrench_d[1][:, :2],
-        mass * pose_d[4][:, :2] - wrench_d[2][:, :2],
-    )
+    f_r = tuple(resultant_force(mass, pose_d[k + 2][:, :2], g if k == 0 else 0.0 * g,
+                                wrench_d[k][:, :2]) for k in range(3))
     m_r = tuple(inertia * pose_d[k + 2][:, 2] - wrench_d[k][:, 2] for k in range(3))  # Eq. (30)
     return f_r, m_r
 

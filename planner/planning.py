@@ -202,7 +202,7 @@ def assemble(ctx: PlanContext, sol, name: str) -> Plan:
         resultant_force=rows(f_r[0]), resultant_moment=rows(m_r[0]),
         external_wrench=rows(ctx.wrench if ctx.wrench is not None else np.zeros((len(t), 3))),
         **{k: rows(v) for k, v in arm_cols.items()},
-        warnings=plan_warnings(sample_status, closure, t),
+        warnings=plan_warnings(sample_status, closure, t) + end_condition_warnings(ctx.req),
         sample_status=rows(sample_status), diagnosis=diagnosis, solver=info,
     )
 
@@ -235,4 +235,30 @@ def plan_warnings(sample_status: np.ndarray, closure: np.ndarray, t: np.ndarray)
         out.append(f"force_closure: Eq. (17) fails at {len(open_)} of {n} samples, first at "
                    f"t = {t[open_[0]]:.4g} s (the grasp holds by the planned forces only, "
                    "not robust to disturbances, Figure 5(b))")
+    return out
+
+
+def end_condition_warnings(req: PlanRequest) -> list[str]:
+    """Warn when ``end_condition`` contradicts the samples it is imposed on.
+
+    ``at-rest`` forces zero velocity at both ends; if the samples themselves move there
+    (their end difference quotient above 5 % of the path's largest one), the interpolant
+    bends the path to stop and the planned accelerations near the ends are not the data's.
+    """
+    traj = req.trajectory
+    if not isinstance(traj, SampledTrajectory) or traj.end_condition != "at-rest":
+        return []
+    t = np.asarray(traj.t)
+    pose = np.column_stack([traj.x, traj.y, traj.phi])
+    v = np.diff(pose, axis=0) / np.diff(t)[:, None]
+    scale = np.abs(v).max(axis=0)
+    out = []
+    for end, k in (("start", 0), ("end", -1)):
+        moving = np.abs(v[k]) > np.maximum(0.05 * scale, 1e-9)
+        if moving.any():
+            j = int(np.argmax(moving))
+            name = ("x", "y", "phi")[j]
+            out.append(f"end_condition: 'at-rest' contradicts the samples, which move at the "
+                       f"{end} ({name} changes at {v[k, j]:.3g} per s); the interpolant stops "
+                       "there anyway")
     return out

@@ -44,8 +44,10 @@ def test_eq26_28_closed_loop_is_linear_and_decoupled(system):
     p, m = zn(h), zn(-h)
     zddd = (p[2] - m[2]) / (2 * h)
     y2d = (p[3] - m[3]) / (2 * h)
-    v1 = ctrl.k2 * (0 - out.z3) + ctrl.k1 * (0 - zd) + ctrl.k0 * (ref.zeta_d - zeta)
-    v2 = ctrl.kf * (ref.y2_d - out.y2)
+    # Section 5: poles at -10, (s + 10)^3 = s^3 + 30 s^2 + 300 s + 1000, and s + 10
+    k0, k1, k2, kf = 1000.0, 300.0, 30.0, 10.0
+    v1 = k2 * (0 - out.z3) + k1 * (0 - zd) + k0 * (ref.zeta_d - zeta)
+    v2 = kf * (ref.y2_d - out.y2)
     np.testing.assert_allclose(zddd, v1, rtol=1e-5, atol=1e-4)
     assert abs(y2d - v2) < 1e-4 * max(1, abs(v2))
 

@@ -18,16 +18,31 @@ def experiment_run():
     return run(replace(preset("experiment"), duration=1.5), SRC, progress=False)
 
 
-def test_eq45_error_bound_holds_along_experiment(experiment_run):
-    """Appendix A: |e_cc| <= |e_1| + m|e_r| + |e_w| + |dm||r''_d| at every sample."""
+def test_force_loop_drives_f_cc_to_its_set_point_despite_model_errors(experiment_run):
+    """Section 3.2's force chain (pole -10) brings f_cc from the 3.2 N squeeze to f_cc^d =
+    12 N under 10-20 % model errors, joint friction, a noisy sensor: |e_cc| (Eq. (39))
+    after 1 s is bounded by the modelling terms of Eq. (45), far below its start.
+
+    Replaces a check of Eq. (45) itself, which holds identically given Newton's law and
+    Eqs. (20), (38) and so passed with the force loop switched off; this one fails then
+    (see the next test)."""
     r = experiment_run
     true = true_system(r.scenario)
     est, errors = estimated_system(true, r.scenario, np.random.default_rng(r.scenario.seed))
-    assert errors["object_mass"] != 0.0  # the bound is exercised with a real model error
+    assert errors["object_mass"] != 0.0  # a real model error
     chk = eq45_check(r.traj, true, est)
-    assert np.all(np.abs(chk["e_cc"]) <= chk["bound"] + 1e-9)
-    assert np.max(np.abs(chk["e_cc"])) > 0.1  # and e_cc is not trivially zero
-    assert r.metrics["eq45_holds"]
+    late = r.traj["t"] >= 1.0
+    assert abs(chk["e_cc"][0]) > 8.0  # the start is far from the set-point
+    assert np.max(np.abs(chk["e_cc"][late])) < 0.6
+    assert np.max(np.abs(chk["e_1"][late])) < 0.6  # Eq. (40): the loop closes on f_1.e12
+
+
+def test_with_the_force_loop_open_f_cc_stays_off(experiment_run):
+    """Mutation check for the test above: force_pole = 0 (no force feedback) leaves f_cc
+    near its initial squeeze; the criterion above fails."""
+    r = run(replace(preset("experiment"), duration=1.2, force_pole=0.0), SRC, progress=False)
+    late = r.traj["t"] >= 1.0
+    assert np.max(np.abs(r.traj["f_cc_d"][late] - r.traj["f_cc"][late])) > 5.0
 
 
 def test_experiment_contacts_stay_in_their_cones(experiment_run):
