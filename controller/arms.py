@@ -17,8 +17,8 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
-from planner import arms as _arms
 from controller.layout import ARM, PARAMS
+from planner import arms as _arms
 from planner.arms import DEFAULT_ELBOWS, ArmParams, robot1, robot2
 
 __all__ = ["ArmParams", "Ball", "System", "robot1", "robot2"]

@@ -18,7 +18,7 @@ def _field_help() -> str:
     from controller.scenario import Scenario
 
     doc = Scenario.__doc__ or ""
-    lines = re.findall(r"^    (\w+): (.+(?:\n        .+)*)", doc, flags=re.M)
+    lines = re.findall(r"^    (\w+): (.+(?:\n        .+)*)", doc, flags=re.MULTILINE)
     return "\n".join(f"  {name:24s} {' '.join(text.split())}" for name, text in lines)
 
 

@@ -11,7 +11,6 @@ from typing import Any, Protocol
 
 import numpy as np
 
-
 from planner.errors import PlannerError
 
 

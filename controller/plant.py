@@ -33,7 +33,6 @@ from controller.contact import NC, NQ, NW, B_matrix, constraints, mass_and_bias,
 from controller.layout import PARAMS, Layout
 from planner import grasp
 
-
 #: Input of the compiled plant functions.
 X = Layout(q=NQ, qd=NQ, tau=6, p=PARAMS.size, c=2, alpha=1, w=NW)
 #: Output of ``plant_accelerations``.

@@ -16,11 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner import grasp
 from planner.allocation import build_problem, diagnose, residuals
 from planner.backends import get_backend
-from planner import grasp
 from planner.contact_location import contact_geometry, plan_contacts
 from planner.errors import SolverError
+from planner.grasp import resultant
 from planner.models import (
     Diagnosis,
     Plan,
@@ -31,7 +32,6 @@ from planner.models import (
     Status,
     as_request,
 )
-from planner.grasp import resultant
 from planner.reach import arm_checks, arm_motion
 from planner.shapes import shape_from_model
 from planner.trajectory import per_sample, pose_samples

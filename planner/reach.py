@@ -28,7 +28,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.arms import inverse_dynamics, inverse_kinematics, palm_acceleration_bias, palm_jacobian_columns
+from planner.arms import (
+    inverse_dynamics,
+    inverse_kinematics,
+    palm_acceleration_bias,
+    palm_jacobian_columns,
+)
 from planner.shapes import Circle, SupportShape
 
 BOUNDARY_POINTS = 256  # boundary samples for the clearance of a non-circular object

@@ -178,3 +178,32 @@ def test_planned_joint_angles_are_the_simulators_initial_configuration(paper_run
     plan = planner.plan(r.scenario.request)
     np.testing.assert_allclose(r.traj["q"][0, :3], plan.array("theta1")[0], atol=1e-12)
     np.testing.assert_allclose(r.traj["q"][0, 3:6], plan.array("theta2")[0], atol=1e-12)
+
+
+# ------------------------------------------------------------------------- the Python API
+
+
+def test_python_api_steps_the_plant_and_takes_a_users_controller():
+    """The README's example: step the plant by hand, then a controller of one's own."""
+    from controller.simulate import preset, setup
+
+    s = setup(preset("paper"))
+    hold = s.controller.tau.copy()  # the torques that hold the ball at rest at t = 0
+    state = s.state
+    for _ in range(50):
+        state = s.plant.step(state, hold, 1e-3)
+    assert state.t == pytest.approx(0.05)
+    # holding torques keep the ball where it started (the plan starts at rest)
+    np.testing.assert_allclose(state.q[6:8], s.state.q[6:8], atol=1e-9)
+    assert state.contact.f_cc == pytest.approx(0.75 * 0.43 * 9.81, rel=1e-6)
+    seen = []
+
+    def mine(obs):
+        seen.append(obs.t)
+        return hold
+
+    r = simulate("paper", duration=0.1, controller=mine)
+    assert len(seen) == 101 and r.metrics["slip_events"] == 0
+    # the plan moves off, the held ball does not: the error grows as the plan's x
+    assert r.metrics["max_abs_error_x_m"] == pytest.approx(
+        np.abs(r.traj["zeta_d"][:, 0] - r.traj["zeta_d"][0, 0]).max(), rel=1e-3)

@@ -1,0 +1,357 @@
+"""Contact locations on a general smooth convex shape: Newton on Eqs. (31)-(33), minimax.
+
+Newton's method on (31)-(33) for (phi_1, phi_2, |f_1|, |f_2|), vectorised
+across samples from the circle closed form at the shape's mean radius, then
+continuation along the trajectory (warm start from the neighbouring converged
+sample) and a multi-start for samples the batch pass missed. Where no root
+exists, the contact pair that minimises the larger friction angle within a
+bounded box is used and the sample is flagged ``no_exact_solution``. See
+:mod:`planner.contact_location` for the equations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import minimize
+
+from planner.contact_circle import ContactPlan, _branch, circle_closed_form
+from planner.grasp import e12, friction_angles
+from planner.plane import perp, rotate, unit
+from planner.shapes import Circle, SupportShape
+
+NEWTON_TOL = 1e-13  # residual relative to the load scale [-]
+NEWTON_MAX_ITER = 50
+
+
+def contact_geometry(shape: SupportShape, phi, phi_o):
+    """Inward normal n, contact offset rho = P - r_O and d rho / d phi, for palm angle phi."""
+    psi = phi - phi_o + np.pi
+    n = unit(phi)
+    if isinstance(shape, Circle):  # rho = -R n, whatever the orientation (the same formula)
+        return n, -shape.radius * n, -shape.radius * perp(n), psi
+    rho = rotate(shape.boundary(psi), phi_o)
+    drho = rotate(shape.boundary_dpsi(psi), phi_o)
+    return n, rho, drho, psi
+
+
+def _dot(a, b):
+    return np.einsum("ij,ij->i", a, b)
+
+
+def residual_and_jacobian(shape: SupportShape, z, f_r, m_r, f_cc, phi_o, critical):
+    """Residual of Eqs. (31)-(33) and its Jacobian in z = (phi_1, phi_2, F_1, F_2).
+
+    Shapes: z (N, 4), f_r (N, 2), m_r, f_cc, phi_o (N,); ``critical`` (N,) of 0/1
+    says which contact carries f_cc^d in Eq. (33). The paper designates P_1
+    "without loss of generality"; for a non-circular object the load decides
+    which contact is critical, so both designations are tried.
+    Returns r (N, 4), J (N, 4, 4).
+    """
+    phi1, phi2, F1, F2 = z.T
+    n1, rho1, drho1, psi1 = contact_geometry(shape, phi1, phi_o)
+    n2, rho2, drho2, psi2 = contact_geometry(shape, phi2, phi_o)
+    d = rho2 - rho1
+    dn = np.linalg.norm(d, axis=1)
+    e = d / dn[:, None]
+    c2 = np.asarray(critical) == 1
+    r = np.empty((len(z), 4))
+    r[:, :2] = F1[:, None] * n1 + F2[:, None] * n2 - f_r  # Eq. (31)
+    r[:, 2] = F1 * shape.h(psi1, 1) + F2 * shape.h(psi2, 1) - m_r  # Eq. (32): rho x n = h'(psi)
+    r[:, 3] = np.where(c2, -F2 * _dot(n2, e), F1 * _dot(n1, e)) - f_cc  # Eq. (33)
+
+    J = np.zeros((len(z), 4, 4))
+    J[:, :2, 0] = F1[:, None] * perp(n1)
+    J[:, :2, 1] = F2[:, None] * perp(n2)
+    J[:, :2, 2] = n1
+    J[:, :2, 3] = n2
+    J[:, 2, 0] = F1 * shape.h(psi1, 2)
+    J[:, 2, 1] = F2 * shape.h(psi2, 2)
+    J[:, 2, 2] = shape.h(psi1, 1)
+    J[:, 2, 3] = shape.h(psi2, 1)
+
+    def de(dd):  # change of e = d / |d| for a change dd of d
+        return (dd - _dot(e, dd)[:, None] * e) / dn[:, None]
+
+    de1, de2 = de(-drho1), de(drho2)
+    zero = np.zeros(len(z))
+    row1 = np.stack([F1 * (_dot(perp(n1), e) + _dot(n1, de1)), F1 * _dot(n1, de2),
+                     _dot(n1, e), zero], axis=1)
+    row2 = np.stack([-F2 * _dot(n2, de1), -F2 * (_dot(perp(n2), e) + _dot(n2, de2)),
+                     zero, -_dot(n2, e)], axis=1)
+    J[:, 3, :] = np.where(c2[:, None], row2, row1)
+    return r, J
+
+
+def _newton(shape, z0, f_r, m_r, f_cc, phi_o, critical):
+    """Damped Newton, vectorised over samples. Returns z and a converged mask.
+
+    Tolerances are relative to the load scale |f_r| + f_cc^d + |m_r| / R_mean [N], so
+    scaling the load and f_cc^d together scales nothing but the forces.
+    """
+    z = z0.copy()
+    scale = np.linalg.norm(f_r, axis=1) + np.abs(f_cc) + np.abs(m_r) / shape.mean_radius
+    r, J = residual_and_jacobian(shape, z, f_r, m_r, f_cc, phi_o, critical)
+    res = np.linalg.norm(r, axis=1)
+    for _ in range(NEWTON_MAX_ITER):
+        active = np.flatnonzero(res > NEWTON_TOL * scale)
+        if not len(active):
+            break
+        Ja, ra = J[active], r[active]
+        ok = np.abs(np.linalg.det(Ja)) > 1e-300
+        step = np.zeros_like(ra)
+        if ok.any():
+            step[ok] = np.linalg.solve(Ja[ok], -ra[ok][..., None])[..., 0]
+        # Backtracking: halve the step until the residual decreases (vectorised).
+        za = z[active]
+        best_z, best_res = za.copy(), res[active].copy()
+        alpha = np.ones(len(za))
+        for _ls in range(12):
+            trial = za + alpha[:, None] * step
+            rt, _ = residual_and_jacobian(shape, trial, f_r[active], m_r[active], f_cc[active],
+                                          phi_o[active], critical[active])
+            rn = np.linalg.norm(rt, axis=1)
+            better = np.isfinite(rn) & (rn < best_res)
+            best_z[better], best_res[better] = trial[better], rn[better]
+            pending = ~better & (alpha > 1e-3)
+            if not pending.any():
+                break
+            alpha = np.where(pending, alpha * 0.5, alpha)
+        if np.all(best_res >= res[active]):
+            break  # no sample made progress
+        z[active] = best_z
+        r, J = residual_and_jacobian(shape, z, f_r, m_r, f_cc, phi_o, critical)
+        res = np.linalg.norm(r, axis=1)
+    return z, (res <= 1e-10 * scale) & (z[:, 2] > 0) & (z[:, 3] > 0)
+
+
+def _other_holds(shape, z, f_cc, phi_o, critical, rtol=1e-9):
+    """Eq. (34) for the non-critical contact (sign restored): it carries >= f_cc^d along e12."""
+    n1, rho1, *_ = contact_geometry(shape, z[:, 0], phi_o)
+    n2, rho2, *_ = contact_geometry(shape, z[:, 1], phi_o)
+    e = e12(rho1, rho2)
+    other = np.where(critical == 1, z[:, 2] * _dot(n1, e), -z[:, 3] * _dot(n2, e))
+    return other >= f_cc * (1.0 - rtol)
+
+
+def _solve_exact(shape, z0, fr, mr, fc, po):
+    """Newton with contact 1, then contact 2, as the critical contact. Returns z, ok, critical."""
+    n = len(z0)
+    z = np.full((n, 4), np.nan)
+    ok = np.zeros(n, dtype=bool)
+    crit = np.zeros(n, dtype=int)
+    for c in (0, 1):
+        todo = np.flatnonzero(~ok)
+        if not len(todo):
+            break
+        cc = np.full(len(todo), c)
+        zc, conv = _newton(shape, z0[todo], fr[todo], mr[todo], fc[todo], po[todo], cc)
+        conv &= _other_holds(shape, zc, fc[todo], po[todo], cc)
+        z[todo[conv]], ok[todo[conv]], crit[todo[conv]] = zc[conv], True, c
+    return z, ok, crit
+
+
+def forces_at_contacts(shape, phi1, phi2, f_r, m_r, f_cc, phi_o, critical: int = 0):
+    """The unique forces at given contacts: balance (29)-(30) and f_crit . e12 = f_cc.
+
+    Returns f1, f2 (N, 2), e12 (N, 2). ``critical`` 0 imposes f_1.e12 = f_cc, 1
+    imposes -f_2.e12 = f_cc.
+    """
+    n = len(phi1)
+    _, rho1, *_ = contact_geometry(shape, phi1, phi_o)
+    _, rho2, *_ = contact_geometry(shape, phi2, phi_o)
+    e = e12(rho1, rho2)
+    A = np.zeros((n, 4, 4))
+    A[:, 0, 0] = A[:, 1, 1] = A[:, 0, 2] = A[:, 1, 3] = 1.0
+    A[:, 2, 0], A[:, 2, 1] = -rho1[:, 1], rho1[:, 0]
+    A[:, 2, 2], A[:, 2, 3] = -rho2[:, 1], rho2[:, 0]
+    if critical == 0:
+        A[:, 3, :2] = e
+    else:
+        A[:, 3, 2:] = -e
+    b = np.column_stack([f_r, m_r, f_cc])
+    x = np.linalg.solve(A, b[..., None])[..., 0]
+    return x[:, :2], x[:, 2:], e
+
+
+def _minimax_objective(shape, P, f_r, m_r, f_cc, phi_o):
+    """max(|alpha_1|, |alpha_2|) at candidate contact pairs P (K, 2), either contact critical.
+
+    Infinite where Eq. (34) fails for both designations or a normal force is not positive.
+    """
+    K = len(P)
+    best = np.full(K, np.inf)
+    fr = np.broadcast_to(f_r, (K, 2))
+    for critical in (0, 1):
+        with np.errstate(all="ignore"):
+            try:
+                f1, f2, e = forces_at_contacts(shape, P[:, 0], P[:, 1], fr, np.full(K, m_r),
+                                               np.full(K, f_cc), np.full(K, phi_o), critical)
+            except np.linalg.LinAlgError:
+                continue
+            n1, n2 = unit(P[:, 0]), unit(P[:, 1])
+            a = np.maximum(np.abs(friction_angles(f1, n1)), np.abs(friction_angles(f2, n2)))
+            other = _dot(-f2, e) if critical == 0 else _dot(f1, e)
+            ok = (other >= f_cc * (1 - 1e-9)) & (_dot(f1, n1) > 0) & (_dot(f2, n2) > 0)
+        best = np.where(ok & np.isfinite(a) & (a < best), a, best)
+    return best
+
+
+MINIMAX_BOX = 0.1  # [rad] how far the fallback contacts may roll from the moment-free plan
+
+
+def minimax_contacts(shape, z0, f_r, m_r, f_cc, phi_o, box=MINIMAX_BOX, levels=8, points=9):
+    """Contacts minimising max(|alpha_1|, |alpha_2|) where Eqs. (31)-(34) have no root.
+
+    A bounded minimax: over contact pairs within +-``box`` [rad] of the moment-free plan
+    ``z0`` (the circle closed form, Figure 6), by a zooming grid search (``points`` x
+    ``points`` candidates clipped to the box, re-centred on the best and shrunk by 0.35
+    per level; 8 levels resolve 2e-5 rad). Bounded because the unconstrained minimum
+    need not exist near the plan: on a circle with m_r != 0 the larger friction angle
+    keeps falling, slowly, as the whole grasp rolls round the ball (0.196 -> 0.182 deg
+    over 0.4 rad in a test case), and a trajectory should not be sent there. The box
+    centre moves with the plan, so the fallback is continuous along a trajectory.
+    Returns (phi_1, phi_2) or None if no candidate meets (34) with positive normal forces.
+    """
+    centre = np.asarray(z0[:2], dtype=float)
+    lo, hi = centre - box, centre + box
+    offsets = np.linspace(-1.0, 1.0, points)
+    grid = np.stack(np.meshgrid(offsets, offsets, indexing="ij"), axis=-1).reshape(-1, 2)
+    best_val = _minimax_objective(shape, centre[None], f_r, m_r, f_cc, phi_o)[0]
+    best = centre.copy()
+    w = box
+    for _ in range(levels):
+        cand = np.clip(best + w * grid, lo, hi)
+        val = _minimax_objective(shape, cand, f_r, m_r, f_cc, phi_o)
+        k = int(np.argmin(val))
+        if val[k] < best_val:
+            best, best_val = cand[k], val[k]
+        w *= 0.35
+    if not np.isfinite(best_val):
+        return None
+    # Polish along the valley where alpha_1 = alpha_2 (a grid misses narrow oblique
+    # valleys): SLSQP on (phi_1, phi_2, t), minimise t s.t. t >= |alpha_k| and Eq. (34),
+    # within the same box.
+    for critical in (0, 1):
+        def cons(p, critical=critical):
+            f1, f2, e = forces_at_contacts(shape, p[:1], p[1:2], f_r[None], np.array([m_r]),
+                                           np.array([f_cc]), np.array([phi_o]), critical)
+            a1 = friction_angles(f1, unit(p[:1]))[0]
+            a2 = friction_angles(f2, unit(p[1:2]))[0]
+            other = (-f2 @ e[0])[0] if critical == 0 else (f1 @ e[0])[0]
+            return np.array([p[2] - a1, p[2] + a1, p[2] - a2, p[2] + a2, other - f_cc])
+
+        try:
+            sol = minimize(lambda p: p[2], np.r_[best, best_val],
+                           jac=lambda p: np.array([0.0, 0.0, 1.0]), method="SLSQP",
+                           bounds=[(lo[0], hi[0]), (lo[1], hi[1]), (0.0, np.pi / 2)],
+                           constraints=[{"type": "ineq", "fun": cons}],
+                           options={"ftol": 1e-12, "maxiter": 40})
+        except (np.linalg.LinAlgError, ValueError):
+            continue
+        cand = np.clip(sol.x[:2], lo, hi)
+        v = _minimax_objective(shape, cand[None], f_r, m_r, f_cc, phi_o)[0]
+        if v < best_val:
+            best, best_val = cand, v
+    return best
+
+
+def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, t=None) -> ContactPlan:
+    """Solve Eqs. (31)-(34) for every sample; see the module docstring.
+
+    f_r, m_r, f_cc, phi_o are tuples (value, first, second derivative) of arrays.
+    1. Newton on all samples at once from the circle closed form at the shape's
+       mean radius, with contact 1 and then contact 2 as the critical contact.
+    2. Continuation: samples the batch missed are retried in trajectory order
+       from their converged neighbour.
+    3. Samples with no root (flagged not exact): the bounded minimax contacts of
+       :func:`minimax_contacts`. (A circle never comes here: :func:`plan_contacts`
+       gives it the closed form.)
+    Rates come from the implicit-function theorem, J_z z_dot = -(dr/dp) p_dot,
+    and z_ddot from differentiating that identity once more (the derivative of
+    J_z along the trajectory by a central difference of the analytic Jacobian,
+    step 1e-6 s); at non-exact samples, by differentiating the planned phi.
+    """
+    fr, mr, fc, po = f_r[0], m_r[0], f_cc[0], phi_o[0]
+    n = len(fc)
+    guess = circle_closed_form(f_r, f_cc)
+    z0 = np.column_stack([guess.phi1, guess.phi2, guess.force1, guess.force2])
+    z, exact, crit = _solve_exact(shape, z0, fr, mr, fc, po)
+    if exact.any() and not exact.all():
+        for order in (range(n), range(n - 1, -1, -1)):
+            last = None
+            for i in order:
+                if exact[i]:
+                    last = i
+                elif last is not None:
+                    s = slice(i, i + 1)
+                    zi, oi, ci = _solve_exact(shape, z[last:last + 1], fr[s], mr[s], fc[s], po[s])
+                    if oi[0]:
+                        z[i], exact[i], crit[i], last = zi[0], True, ci[0], i
+    missing = np.flatnonzero(~exact)
+    if len(missing):
+        # Multi-start: on a tilted or very eccentric shape the root can lie half a radian
+        # or more from the circle guess. Newton from a 7 x 7 grid of starts within
+        # +-0.9 rad, keeping the root nearest the guess.
+        off = np.linspace(-0.9, 0.9, 7)
+        starts = np.stack(np.meshgrid(off, off, indexing="ij"), axis=-1).reshape(-1, 2)
+        S = len(starts)
+        idx = np.repeat(missing, S)
+        zs = z0[idx].copy()
+        zs[:, :2] += np.tile(starts, (len(missing), 1))
+        zr, okr, cr = _solve_exact(shape, zs, fr[idx], mr[idx], fc[idx], po[idx])
+        dist = np.where(okr, np.abs(np.angle(np.exp(1j * (zr[:, :2] - z0[idx, :2])))).sum(1),
+                        np.inf).reshape(len(missing), S)
+        pick = np.argmin(dist, axis=1)
+        got = np.isfinite(dist[np.arange(len(missing)), pick])
+        rows = np.arange(len(missing)) * S + pick
+        z[missing[got]] = zr[rows[got]]
+        crit[missing[got]] = cr[rows[got]]
+        exact[missing[got]] = True
+        missing = np.flatnonzero(~exact)
+    for i in missing:  # bounded minimax around the moment-free plan
+        p = minimax_contacts(shape, z0[i, :2], fr[i], mr[i], fc[i], po[i])
+        z[i, :2] = p if p is not None else z0[i, :2]
+    z[missing, 2:] = np.nan
+
+    rates = np.zeros((n, 4))
+    accel = np.zeros((n, 4))
+    # Implicit differentiation where the Jacobian is regular. Where it is singular
+    # (a rotationally symmetric shape: Eq. (32) holds for any contacts) and Newton
+    # did not move from the circle guess, the guess's exact rates hold.
+    _, Jz0 = residual_and_jacobian(shape, np.nan_to_num(z), fr, mr, fc, po, crit)
+    regular = exact & (np.linalg.cond(Jz0) < 1e10)
+    on_guess = ~regular & np.all(np.abs(z[:, :2] - z0[:, :2]) < 1e-12, axis=1) & exact
+    guess_rates = np.column_stack([guess.phi1_dot, guess.phi2_dot, np.zeros((n, 2))])
+    guess_accel = np.column_stack([guess.phi1_ddot, guess.phi2_ddot, np.zeros((n, 2))])
+    rates[on_guess], accel[on_guess] = guess_rates[on_guess], guess_accel[on_guess]
+    ex = np.flatnonzero(regular)
+    if len(ex):
+        def pvec(k):
+            return np.column_stack([f_r[k][ex], m_r[k][ex], f_cc[k][ex], phi_o[k][ex]])
+
+        def zdot_at(zz, p, pd):
+            # dr/dp for p = (f_r (2), m_r, f_cc, phi_o): -I on the first four; phi_o numerically
+            _, Jz = residual_and_jacobian(shape, zz, p[:, :2], p[:, 2], p[:, 3], p[:, 4], crit[ex])
+            h = 1e-7
+            rp, _ = residual_and_jacobian(shape, zz, p[:, :2], p[:, 2], p[:, 3], p[:, 4] + h, crit[ex])
+            rm, _ = residual_and_jacobian(shape, zz, p[:, :2], p[:, 2], p[:, 3], p[:, 4] - h, crit[ex])
+            rhs = pd[:, :4] - (rp - rm) / (2 * h) * pd[:, 4:5]
+            return np.linalg.solve(Jz, rhs[..., None])[..., 0]
+
+        p0, p1, p2 = pvec(0), pvec(1), pvec(2)
+        zd = zdot_at(z[ex], p0, p1)
+        h = 1e-6  # z_ddot = d/dt z_dot along (z_dot, p_dot, p_ddot)
+        zdp = zdot_at(z[ex] + h * zd, p0 + h * p1, p1 + h * p2)
+        zdm = zdot_at(z[ex] - h * zd, p0 - h * p1, p1 - h * p2)
+        rates[ex] = zd
+        accel[ex] = (zdp - zdm) / (2 * h)
+    phi1, phi2 = _branch(z[:, 0], z[:, 1])
+    numeric = ~(regular | on_guess)
+    if numeric.any() and t is not None and n > 2:
+        for col, ph in ((0, phi1), (1, phi2)):
+            g1 = np.gradient(ph, t, edge_order=2)
+            g2 = np.gradient(g1, t, edge_order=2)
+            rates[numeric, col] = g1[numeric]
+            accel[numeric, col] = g2[numeric]
+    return ContactPlan(phi1, phi2, rates[:, 0], rates[:, 1], accel[:, 0], accel[:, 1],
+                       z[:, 2], z[:, 3], exact)
