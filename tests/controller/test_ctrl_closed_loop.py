@@ -50,3 +50,11 @@ def test_separation_detected_when_squeeze_reverses():
     """A negative squeeze (palms pulling) must be flagged as separation at both contacts."""
     r = run(replace(preset("paper"), duration=0.02, initial_squeeze=-1.0), SRC, progress=False)
     assert r.metrics["separation_events"] >= 1
+
+
+def test_f_cc_time_constant_measured_from_above():
+    """Squeezing harder than f_cc^d at the start (15 N vs 10 N): f_cc decays to its
+    set-point with the same 0.1 s time constant (once reported as 0.000 s)."""
+    r = run(replace(preset("paper"), duration=0.4, initial_squeeze=15.0), SRC, progress=False)
+    assert r.traj["f_cc"][0] > 14.0
+    assert abs(r.metrics["f_cc_time_constant_s"] - 0.1) < 0.01
