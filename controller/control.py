@@ -119,12 +119,16 @@ class NonlinearController:
         u = np.linalg.solve(Phi, np.r_[v1, v2] - L)  # Eqs. (24)-(25)
         return ControlOutput(u, z3, y2, y2m, F1, F2, e12, cond)
 
-    def holding_torque(self, zeta, y2_target: float) -> np.ndarray:
-        """Torques that hold the system at rest at zeta with e12' F_1 = y2_target [N m].
+    def holding_torque(self, zeta, y2_target: float, zeta_dot=None,
+                       zeta_ddot=None) -> np.ndarray:
+        """Torques that give zeta'' = zeta_ddot (default 0: hold at rest) at (zeta, zeta_dot)
+        with e12' F_1 = y2_target [N m].
 
-        Solves ``f + g tau = 0`` and ``e12' (a + b tau) = y2_target``: the same
-        matrix Phi of Eq. (25).
+        Solves ``f + g tau = zeta_ddot`` (Eq. (7)) and ``e12' (a + b tau) = y2_target``
+        (Eq. (8)): the same matrix Phi of Eq. (25).
         """
-        T = self.model.terms(zeta, np.zeros(5))
+        zd = np.zeros(5) if zeta_dot is None else np.asarray(zeta_dot, dtype=float)
+        zdd = np.zeros(5) if zeta_ddot is None else np.asarray(zeta_ddot, dtype=float)
+        T = self.model.terms(zeta, zd)
         Phi = np.vstack([T.g, T.e12 @ T.b])
-        return np.linalg.solve(Phi, np.r_[-T.f, y2_target - T.e12 @ T.a])
+        return np.linalg.solve(Phi, np.r_[zdd - T.f, y2_target - T.e12 @ T.a])

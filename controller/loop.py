@@ -222,7 +222,10 @@ def setup(sc: Scenario, plan_source=None, controller=None) -> Setup:
     branches = true.elbows
     plant_model = TaskSpaceModel(true, c, branches)
     plant_model.wrench = ref.wrench[0]
-    T0 = plant_model.terms(zeta0, np.zeros(5))
+    on_plan = sc.start == "on_plan"
+    zeta_dot0 = ref.zeta_dot[0] if on_plan else np.zeros(5)
+    zeta_ddot0 = ref.zeta_ddot[0] if on_plan else np.zeros(5)
+    T0 = plant_model.terms(zeta0, zeta_dot0)
     coulomb = None
     if sc.coulomb_friction:
         coulomb = np.r_[true.arm1.friction_torque, true.arm2.friction_torque]
@@ -240,9 +243,9 @@ def setup(sc: Scenario, plan_source=None, controller=None) -> Setup:
                                position_integral=sc.position_integral)
     if controller is None:
         e12_0, _ = disc_e12(zeta0[3], zeta0[4])
-        f_r0 = grasp.resultant_force(est.ball.mass, np.zeros(2), g, ref.wrench[0, :2])  # at rest
+        f_r0 = grasp.resultant_force(est.ball.mass, zeta_ddot0[:2], g, ref.wrench[0, :2])
         y2_0 = float(grasp.f1_e12_setpoint(squeeze, f_r0, e12_0))  # Eq. (38)
-        tau0 = ctrl.holding_torque(zeta0, y2_0)
+        tau0 = ctrl.holding_torque(zeta0, y2_0, zeta_dot0, zeta_ddot0)
         controller = PaperController(ctrl, est, tau0, sc.torque_hold, sc.feedforward_phi)
     comp = None
     if coulomb is not None and sc.friction_compensation:

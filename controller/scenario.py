@@ -81,6 +81,8 @@ class Scenario:
     feedforward_phi: feed the planned phi_1, phi_2 rates forward (off in the paper).
     initial_squeeze: f_cc at t = 0 [N]; None: DEFAULT_PAPER_SQUEEZE x the weight.
     initial_offset: start of the object off the plan (x [m], y [m], phi_O [rad]).
+    start: "rest": at rest, torques that hold (the paper's start); "on_plan": with the
+        plan's initial velocity and the torques of its initial acceleration.
     palm_half_length: half-width of each palm [m]; contact beyond it is an event.
     model_error: range of the controller's parameter errors (fractions, random sign).
     coulomb_friction: joint Coulomb friction in the plant (Table 1).
@@ -106,6 +108,7 @@ class Scenario:
     feedforward_phi: bool = False
     initial_squeeze: Annotated[float, Field(ge=-1e4, le=1e4)] | None = None
     initial_offset: tuple[Finite, Finite, Finite] = (0.0, 0.0, 0.0)
+    start: Literal["rest", "on_plan"] = "rest"
     palm_half_length: Annotated[float, Field(gt=0.0, le=10.0)] = 0.075
     model_error: FractionRange = (0.0, 0.0)
     coulomb_friction: bool = False

@@ -207,3 +207,12 @@ def test_python_api_steps_the_plant_and_takes_a_users_controller():
     # the plan moves off, the held ball does not: the error grows as the plan's x
     assert r.metrics["max_abs_error_x_m"] == pytest.approx(
         np.abs(r.traj["zeta_d"][:, 0] - r.traj["zeta_d"][0, 0]).max(), rel=1e-3)
+
+
+def test_starting_on_the_plan_removes_the_start_up_transient():
+    """A path that starts moving, begun at rest (the paper's start), costs an 8 mm
+    transient; ``start: on_plan`` begins with the plan's velocity and the torques of its
+    acceleration (Eqs. (7)-(8)), and the error stays in the micrometres throughout."""
+    m = simulate({"request": TASKS["circle"], "duration": 1.0, "start": "on_plan"}).metrics
+    assert m["max_abs_error_x_m"] < 1e-5 and m["max_abs_error_y_m"] < 1e-5
+    assert m["slip_events"] == 0
