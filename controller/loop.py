@@ -110,6 +110,7 @@ class PaperController:
         m = est.ball.mass
         # the controller's model knows the wrench of Eq. (6) the plan assumes
         self.ctrl.model.wrench = ref.wrench
+        self.ctrl.model.wrench_dot = ref.wrench_dot
         e12_m, _ = disc_e12(obs.zeta[3], obs.zeta[4])
         e12_d, e12_d_dot = disc_e12(ref.zeta[3], ref.zeta[4], ref.zeta_dot[3], ref.zeta_dot[4])
         f_r = grasp.resultant_force(m, ref.zeta_ddot[:2], g, ref.wrench[:2])  # model's mass

@@ -38,7 +38,7 @@ from controller.layout import PARAMS, Layout
 
 #: Input of the compiled model functions: task-space state, torques, parameters, rolling
 #: constants c_i and the external wrench W of Eq. (6).
-X = Layout(zeta=5, zeta_dot=5, tau=6, p=PARAMS.size, c=2, w=NW)
+X = Layout(zeta=5, zeta_dot=5, tau=6, p=PARAMS.size, c=2, w=NW, w_dot=NW)
 #: Output of ``task_space``: Eq. (7) f, g; Eqs. (8), (12) a, b (F_1) and a2, b2 (F_2); e12;
 #: the full coordinates and their rates; the IK cosines (reach).
 TERMS = Layout(f=5, g=(5, 6), a=2, b=(2, 6), a2=2, b2=(2, 6), e12=2, q=9, qd=9, cos2=2)
@@ -99,8 +99,11 @@ def build_task_space(branches: tuple[int, int]):
     x12 = ca.vertcat(zeta, zd)
     xi12 = ca.vertcat(zd, zdd)
     y2 = ca.dot(e12, F1)  # Eq. (23)
-    L3y1 = ca.jtimes(zdd, x12, xi12)  # L_xi^3 y1 (the tau part of xi is zero)
-    L1y2 = ca.jtimes(y2, x12, xi12)  # L_xi y2
+    # L_xi^3 y1 and L_xi y2 (the tau part of xi is zero); a time-varying wrench W(t) adds
+    # its own rate, (d zeta''/d W) W' and (d y2/d W) W', fed forward from the plan
+    w_dot = v["w_dot"]
+    L3y1 = ca.jtimes(zdd, x12, xi12) + ca.jtimes(zdd, w, w_dot)
+    L1y2 = ca.jtimes(y2, x12, xi12) + ca.jtimes(y2, w, w_dot)
     Phi = ca.vertcat(g, ca.jacobian(y2, tau))  # decoupling matrix, Eq. (25)
     control = ca.Function("control_terms", [x], [CONTROL.stack(
         Phi=Phi, L=ca.vertcat(L3y1, L1y2), z3=zdd, y2=y2, F1=F1, F2=F2, e12=e12)])
@@ -145,6 +148,7 @@ class TaskSpaceModel:
         self.p = system.vector()
         self.c = np.asarray(c, dtype=float)
         self.wrench = np.zeros(NW)  # W of Eq. (6) the model assumes; set per control tick
+        self.wrench_dot = np.zeros(NW)  # its rate [N/s, N m/s]
         self.branches = tuple(int(b) for b in branches)
         from controller._casadi import FastFunction
 
@@ -153,7 +157,7 @@ class TaskSpaceModel:
 
     def terms(self, zeta, zeta_dot) -> TaskSpaceTerms:
         x = X.pack(zeta=zeta, zeta_dot=zeta_dot, tau=np.zeros(6), p=self.p, c=self.c,
-                   w=self.wrench)
+                   w=self.wrench, w_dot=self.wrench_dot)
         o = self._model(x)
         cos2 = TERMS.get(o, "cos2")
         if np.any(np.abs(cos2) > 1):
@@ -166,7 +170,8 @@ class TaskSpaceModel:
 
     def control_terms(self, zeta, zeta_dot, tau):
         """(Phi, L, z3, y2, F1, F2, e12) of Eqs. (22)-(25), numpy arrays."""
-        x = X.pack(zeta=zeta, zeta_dot=zeta_dot, tau=tau, p=self.p, c=self.c, w=self.wrench)
+        x = X.pack(zeta=zeta, zeta_dot=zeta_dot, tau=tau, p=self.p, c=self.c, w=self.wrench,
+                   w_dot=self.wrench_dot)
         o = self._control(x)
         return (CONTROL.get(o, "Phi"), CONTROL.get(o, "L"), CONTROL.get(o, "z3"),
                 float(CONTROL.get(o, "y2")[0]), CONTROL.get(o, "F1"), CONTROL.get(o, "F2"),

@@ -43,12 +43,22 @@ TASKS = {
                                                  lambda t: 0.3 + 0.02 * np.sin(2 * W * t))),
     "f_cc_ramp": _request(critical_force=np.linspace(10.0, 14.0, int(T * RATE) + 1).tolist()),
     "constant_wrench": _request(external_wrench=[0.8, -1.5, 0.004]),
+    # per sample: the controller feeds W' forward (without it: 0.21 mm after 1 s)
+    "varying_wrench": _request(external_wrench=[
+        [0.5 * np.sin(2 * np.pi * s), -1.0, 0.0] for s in np.arange(int(T * RATE) + 1) / RATE]),
 }
+
+
+#: A load turning at 1 Hz turns the planned palms fast: without their rates fed forward
+#: the palms lag by 0.14 rad and f_cc sits 0.12 N low (with them: 4e-4 rad, 0.003 N).
+FEEDFORWARD = {"varying_wrench"}
 
 
 @pytest.fixture(scope="module", params=list(TASKS))
 def task_run(request):
-    return request.param, simulate({"request": TASKS[request.param], "duration": 1.5})
+    name = request.param
+    return name, simulate({"request": TASKS[name], "duration": 1.5,
+                           "feedforward_phi": name in FEEDFORWARD})
 
 
 def test_user_task_tracks_to_0_1_mm_after_1s_without_slip(task_run):
@@ -79,8 +89,13 @@ def test_eq6_newton_for_the_ball_on_the_logged_columns(task_run):
         moment += rho[:, 0] * c[f"f{i}_y"] - rho[:, 1] * c[f"f{i}_x"]
     np.testing.assert_allclose(inertia * c["phi_o_ddot"], moment, atol=1e-8)
     wrench = np.asarray(TASKS[name]["external_wrench"], dtype=float)
-    np.testing.assert_allclose(c["wrench_fx"], wrench[0])  # the plan's wrench acted
-    np.testing.assert_allclose(c["wrench_m"], wrench[2])
+    at_samples = slice(None, None, 10)  # the 100 Hz samples among the 1 kHz rows
+    if wrench.ndim == 1:
+        np.testing.assert_allclose(c["wrench_fx"], wrench[0])  # the plan's wrench acted
+        np.testing.assert_allclose(c["wrench_m"], wrench[2])
+    else:
+        np.testing.assert_allclose(c["wrench_fx"][at_samples], wrench[:151, 0], atol=1e-12)
+        assert np.ptp(c["wrench_fx"]) > 0.9
 
 
 def test_f_cc_follows_its_set_point_after_1s(task_run):
