@@ -92,8 +92,8 @@ def unpack(p):
     def arm(v):
         return ARM.split(v)
 
-    return arm(blocks["arm1"]), arm(blocks["arm2"]), dict(
-        R=blocks["R"][0], m=blocks["m"][0], I=blocks["I"][0], g=blocks["g"])
+    return arm(blocks["arm1"]), arm(blocks["arm2"]), {
+        "R": blocks["R"][0], "m": blocks["m"][0], "I": blocks["I"][0], "g": blocks["g"]}
 
 
 # ----------------------------------------------------------------------- kinematics

@@ -90,7 +90,7 @@ def palm_quantities(q, p, c):
     r = po[0:2]
     res = []
     for th, arm in ((th1, a1), (th2, a2)):
-        E, n, t, phi = palm_frame(th, arm)
+        E, n, t, _phi = palm_frame(th, arm)
         res.append((n, t, r - obj["R"] * n, ca.dot(t, r - E)))
     return res
 

@@ -125,7 +125,7 @@ class PaperController:
                         t=obs.t, dt=obs.dt)
         applied = self.tau + 0.5 * obs.dt * out.u if self.torque_hold == "midpoint" \
             else self.tau.copy()
-        self.log = dict(y2_d=y2_d, y2_meas=out.y2, condition=out.condition)
+        self.log = {"y2_d": y2_d, "y2_meas": out.y2, "condition": out.condition}
         self.tau = self.tau + obs.dt * out.u  # Eq. (21): the torque integrator
         return applied
 
@@ -162,9 +162,9 @@ def estimated_system(true: System, sc: Scenario, rng: np.random.Generator):
     ball = replace(b, mass=b.mass * (1 + e[0]), inertia=b.I * (1 + e[0]))
     a1 = true.arm1.scaled(1 + e[1:4], 1 + e[4:7], 1 + e[7:10])
     a2 = true.arm2.scaled(1 + e[10:13], 1 + e[13:16], 1 + e[16:19])
-    errors = dict(object_mass=float(e[0]), arm1_mass=e[1:4].tolist(), arm1_com=e[4:7].tolist(),
-                  arm1_inertia=e[7:10].tolist(), arm2_mass=e[10:13].tolist(),
-                  arm2_com=e[13:16].tolist(), arm2_inertia=e[16:19].tolist())
+    errors = {"object_mass": float(e[0]), "arm1_mass": e[1:4].tolist(), "arm1_com": e[4:7].tolist(),
+                  "arm1_inertia": e[7:10].tolist(), "arm2_mass": e[10:13].tolist(),
+                  "arm2_com": e[13:16].tolist(), "arm2_inertia": e[16:19].tolist()}
     return replace(true, ball=ball, arm1=a1, arm2=a2), errors
 
 
@@ -208,7 +208,7 @@ def setup(sc: Scenario, plan_source=None, controller=None) -> Setup:
     arrays = plan_arrays(plan)
     dt = 1.0 / sc.control_rate
     duration = sc.duration if sc.duration is not None else float(arrays["t"][-1] - arrays["t"][0])
-    n = int(round(duration / dt))
+    n = round(duration / dt)
     times = arrays["t"][0] + dt * np.arange(n + 1)
     ref = reference_table(arrays, times)
     true = true_system(sc)
@@ -262,7 +262,8 @@ def _wrench_function(ref: ReferenceTable):
     """W(t) for the plant: constant, or linear between the control instants."""
     w = ref.wrench
     if np.all(w == w[:1]):
-        return lambda t, w0=w[0].copy(): w0
+        w0 = w[0].copy()
+        return lambda t: w0
     t = ref.t
 
     def at(s: float) -> np.ndarray:

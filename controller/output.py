@@ -45,17 +45,17 @@ COLUMNS: dict[str, str] = {
 def columns(traj: dict) -> dict[str, np.ndarray]:
     """The named columns of :data:`COLUMNS` from a run's log."""
     z, zd, q, qdd = traj["zeta"], traj["zeta_d"], traj["q"], traj["qdd"]
-    out = dict(t=traj["t"], x=z[:, 0], y=z[:, 1], phi_o=z[:, 2], x_d=zd[:, 0], y_d=zd[:, 1],
-               phi_o_d=zd[:, 2], x_ddot=qdd[:, 6], y_ddot=qdd[:, 7], phi_o_ddot=qdd[:, 8],
-               phi1=z[:, 3], phi2=z[:, 4], phi1_planned=zd[:, 3], phi2_planned=zd[:, 4],
-               f1_x=traj["f1"][:, 0], f1_y=traj["f1"][:, 1], f2_x=traj["f2"][:, 0],
-               f2_y=traj["f2"][:, 1], wrench_fx=traj["wrench"][:, 0],
-               wrench_fy=traj["wrench"][:, 1], wrench_m=traj["wrench"][:, 2],
-               f_cc=traj["f_cc"], f_cc_d=traj["f_cc_d"],
-               friction_angle1=traj["friction_angle"][:, 0],
-               friction_angle2=traj["friction_angle"][:, 1],
-               normal_force1=traj["normal"][:, 0], normal_force2=traj["normal"][:, 1],
-               d1=traj["d"][:, 0], d2=traj["d"][:, 1])
+    out = {"t": traj["t"], "x": z[:, 0], "y": z[:, 1], "phi_o": z[:, 2], "x_d": zd[:, 0], "y_d": zd[:, 1],
+               "phi_o_d": zd[:, 2], "x_ddot": qdd[:, 6], "y_ddot": qdd[:, 7], "phi_o_ddot": qdd[:, 8],
+               "phi1": z[:, 3], "phi2": z[:, 4], "phi1_planned": zd[:, 3], "phi2_planned": zd[:, 4],
+               "f1_x": traj["f1"][:, 0], "f1_y": traj["f1"][:, 1], "f2_x": traj["f2"][:, 0],
+               "f2_y": traj["f2"][:, 1], "wrench_fx": traj["wrench"][:, 0],
+               "wrench_fy": traj["wrench"][:, 1], "wrench_m": traj["wrench"][:, 2],
+               "f_cc": traj["f_cc"], "f_cc_d": traj["f_cc_d"],
+               "friction_angle1": traj["friction_angle"][:, 0],
+               "friction_angle2": traj["friction_angle"][:, 1],
+               "normal_force1": traj["normal"][:, 0], "normal_force2": traj["normal"][:, 1],
+               "d1": traj["d"][:, 0], "d2": traj["d"][:, 1]}
     for i in (1, 2):
         for j in (1, 2, 3):
             k = 3 * (i - 1) + j - 1

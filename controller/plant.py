@@ -137,8 +137,8 @@ class Event:
     worst: float  # slip: max |f_t|/f_n - mu; separation: min f_n [N]; edge: max |d| [m]
 
     def as_dict(self) -> dict:
-        return dict(kind=self.kind, contact=self.contact, t_start=self.t_start,
-                    t_end=self.t_end, worst=self.worst)
+        return {"kind": self.kind, "contact": self.contact, "t_start": self.t_start,
+                    "t_end": self.t_end, "worst": self.worst}
 
 
 @dataclass

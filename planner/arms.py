@@ -76,7 +76,7 @@ class ArmParams:
 
     def as_dict(self) -> dict:
         """base, l, m, c, I: the form the kinematic functions below read."""
-        return dict(base=self.base, l=self.lengths, m=self.masses, c=self.com, I=self.inertia)
+        return {"base": self.base, "l": self.lengths, "m": self.masses, "c": self.com, "I": self.inertia}
 
     def scaled(self, mass=1.0, com=1.0, inertia=1.0) -> ArmParams:
         """A copy with masses, centre-of-mass distances and inertias scaled per link."""

@@ -15,7 +15,7 @@ def test_eq25_lie_derivatives_match_finite_differences(system, seed):
     rng = np.random.default_rng(seed)
     zeta, zd, tau, c = random_task_point(rng)
     model = TaskSpaceModel(system, c, BRANCHES)
-    Phi, L, z3, y2, *_ = model.control_terms(zeta, zd, tau)
+    Phi, L, z3, _y2, *_ = model.control_terms(zeta, zd, tau)
 
     def outs(z, v, u):
         _, _, z3_, y2_, *_ = model.control_terms(z, v, u)

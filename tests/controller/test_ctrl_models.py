@@ -61,8 +61,8 @@ def test_section_2_3_rolling_means_no_slip_velocity(system):
         th = T.q[3 * i:3 * i + 3]
         thd = T.q_dot[3 * i:3 * i + 3]
 
-        def palm_point(theta):
-            E, n, t, _ = palm_frame([float(x) for x in theta], _arm_dict(arm))
+        def palm_point(theta, arm=arm, d=d):
+            E, _n, t, _ = palm_frame([float(x) for x in theta], _arm_dict(arm))
             return np.array([float(E[0] + d * t[0]), float(E[1] + d * t[1])])
 
         v_palm = (palm_point(th + h * thd) - palm_point(th - h * thd)) / (2 * h)

@@ -100,7 +100,7 @@ def test_console_script_answers_a_bad_file_with_one_line(tmp_path):
                                                                   "semi_axes": [0.1, 0.2]}}}})
     exe = Path(sys.executable).with_name("rolling-contacts")
     p = subprocess.run([str(exe), "simulate", "--scenario", str(f), "-o", str(tmp_path / "o")],
-                       capture_output=True, text=True, timeout=120)
+                       capture_output=True, text=True, timeout=120, check=False)
     assert p.returncode == 2
     assert p.stderr.count("\n") == 1 and "request.object.shape.kind" in p.stderr
 

@@ -24,7 +24,7 @@ W = 2 * np.pi / 2.0  # [rad/s] one loop in 2 s
 
 
 def _samples(x, y):
-    t = np.arange(int(round(T * RATE)) + 1) / RATE
+    t = np.arange(round(T * RATE) + 1) / RATE
     return {"kind": "samples", "t": t.tolist(), "x": x(t).tolist(), "y": y(t).tolist(),
             "phi": [0.0] * len(t)}
 

@@ -54,13 +54,13 @@ def test_eq5_torque_of_a_palm_force_is_the_jacobian_transpose():
     for _ in range(5):
         th = rng.uniform(-2, 2, 3)
         f = rng.normal(size=2) * 5
-        E, n, t, phi = arms.palm_frame(th, arm)
+        E, _n, t, _phi = arms.palm_frame(th, arm)
         d = rng.uniform(-0.05, 0.05)
         P = np.add(E, d * np.asarray(t))
         tau = np.array(arms.inverse_dynamics(th, np.zeros(3), np.zeros(3), arm, (0.0, 0.0),
                                              force=tuple(f), point=tuple(P)))
 
-        def point(q):
+        def point(q, d=d):
             E2, _, t2, _ = arms.palm_frame(q, arm)
             return np.add(E2, d * np.asarray(t2))
 
@@ -110,7 +110,7 @@ def test_ellipse_plan_carries_arm_columns_that_close_the_chain(paper_request):
     req["trajectory"].update(duration=1.0, rate=200.0)
     plan = planner.plan(req)
     arm = arms.robot2()
-    E, n, t, phi = _fk_palm(plan.array("theta2"), arm)
+    E, n, _t, _phi = _fk_palm(plan.array("theta2"), arm)
     P = plan.array("contact2")
     np.testing.assert_allclose(np.einsum("ij,ij->i", P - E, n), 0.0, atol=1e-10)
     tt = plan.array("t")
