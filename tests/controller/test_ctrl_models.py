@@ -61,8 +61,8 @@ def test_section_2_3_rolling_means_no_slip_velocity(system):
         th = T.q[3 * i:3 * i + 3]
         thd = T.q_dot[3 * i:3 * i + 3]
 
-        def palm_point(theta):
-            E, n, t, _ = palm_frame([float(x) for x in theta], _arm_dict(arm))
+        def palm_point(theta, arm=arm, d=d):
+            E, _n, t, _ = palm_frame([float(x) for x in theta], _arm_dict(arm))
             return np.array([float(E[0] + d * t[0]), float(E[1] + d * t[1])])
 
         v_palm = (palm_point(th + h * thd) - palm_point(th - h * thd)) / (2 * h)
@@ -83,7 +83,7 @@ def test_energy_conserved_without_gravity_and_torque():
     E0 = plant.energy(q, qd)
     Es = []
     for k in range(2000):
-        q, qd, _, _ = plant.step(k * 1e-3, q, qd, np.zeros(6), 1e-3)
+        q, qd, _, _ = plant.advance(k * 1e-3, q, qd, np.zeros(6), 1e-3)
         Es.append(plant.energy(q, qd))
     assert E0 > 1e-3
     assert np.max(np.abs(np.array(Es) - E0)) / E0 < 1e-6
