@@ -12,31 +12,39 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.allocation import ForceProblem, problem_from_request, residuals
-from planner.backends import available_backends, get_backend
+from typing import Any
+
+from planner.allocation import problem_from_request
+from planner.backends import Backend, available_backends, get_backend
 from planner.errors import PlannerError
+from planner.force_problem import ForceProblem, residuals
+from planner.force_solution import ForceSolution
 from planner.models import (
     AllocationRequest,
     BackendComparison,
     ComparisonReport,
     ComparisonRequest,
     PlanRequest,
-    Status,
     as_request,
 )
+from planner.status import Status
 
 
-def compare(request, *, backends: list[str] | None = None, reference: str | None = None
+def compare(request: Any, *, backends: list[str] | None = None, reference: str | None = None
             ) -> ComparisonReport:
     """Run a plan or allocation request on several backends.
 
     Parameters
     ----------
-    request: a :class:`ComparisonRequest`, or a plan or allocation request (dict or model).
-    backends: names to run (default: the request's list, else every installed backend).
+    request : ComparisonRequest, PlanRequest, AllocationRequest or dict
+        What to solve.
+    backends : list of str, optional
+        Names to run (default: the request's list, else every installed backend).
         Unknown names raise :class:`~planner.errors.SolverNotFound`.
-    reference: backend the others are measured against (default ``closed-form`` for planar
-        two-contact problems, ``cvxpy:CLARABEL`` otherwise).
+    reference : str, optional
+        Backend the others are measured against (default ``closed-form`` for planar
+        two-contact problems, ``cvxpy:CLARABEL`` otherwise). If it fails, its row says
+        why and no deviations are reported.
     """
     if isinstance(request, dict) and ("plan" in request or "allocation" in request):
         request = as_request(ComparisonRequest, request)
@@ -65,9 +73,9 @@ def compare(request, *, backends: list[str] | None = None, reference: str | None
         problems = {}
     if reference is None:
         reference = "closed-form" if planar else "cvxpy:CLARABEL"
-    ref_backend = get_backend(reference)
+    get_backend(reference)
 
-    def problem_for(backend) -> ForceProblem:
+    def problem_for(backend: Backend) -> ForceProblem:
         if isinstance(inner, PlanRequest):
             return problems["exact"]
         key = "exact" if (len(inner.force) == 2 or backend.capabilities.socp) else "pyramid"
@@ -75,23 +83,27 @@ def compare(request, *, backends: list[str] | None = None, reference: str | None
             problems[key] = problem_from_request(inner, backend)
         return problems[key]
 
-    ref_sol = ref_backend.solve(problem_for(ref_backend), options)
     rows = []
+    ref_sol: ForceSolution | None = None
     for name in [reference] + [n for n in names if n != reference]:
         be = get_backend(name)
-        try:
+        try:  # the reference too: a backend that fails is a row saying so, never a crash
             prob = problem_for(be)
-            sol = ref_sol if name == reference else be.solve(prob, options)
+            sol = be.solve(prob, options)
         except PlannerError as exc:
             rows.append(BackendComparison(
                 name=name, status=Status.failed, build_time_s=0.0, solve_time_s=0.0,
                 iterations=0, max_balance_residual=0.0, max_cone_violation=0.0, error=str(exc),
             ))
             continue
+        if name == reference:
+            ref_sol = sol
         found = np.all(np.isfinite(sol.x), axis=1)
-        both = found & np.all(np.isfinite(ref_sol.x), axis=1)
+        dev = None
+        if ref_sol is not None and ref_sol.x.shape == sol.x.shape:
+            both = found & np.all(np.isfinite(ref_sol.x), axis=1)
+            dev = float(np.abs(sol.x[both] - ref_sol.x[both]).max()) if both.any() else None
         bal, viol = residuals(prob, np.where(found[:, None], sol.x, 0.0))
-        dev = float(np.abs(sol.x[both] - ref_sol.x[both]).max()) if both.any() else None
         rows.append(BackendComparison(
             name=name, status=Status.worst(set(sol.status.tolist())), build_time_s=sol.build_time_s,
             solve_time_s=sol.solve_time_s, iterations=int(np.sum(sol.iterations)),

@@ -27,6 +27,8 @@ from pydantic import (
     model_validator,
 )
 
+from planner.status import STATUS_DTYPE, SampleStatus, Status  # noqa: F401 - re-exported
+
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
@@ -380,44 +382,8 @@ class AllocationRequest(_Model):
 # --------------------------------------------------------------------------- results
 
 
-class Status(str, Enum):
-    """One status type for every backend; inaccurate is never reported as optimal."""
-
-    optimal = "optimal"
-    inaccurate = "inaccurate"
-    infeasible = "infeasible"
-    infeasible_inaccurate = "infeasible_inaccurate"
-    max_iterations = "max_iterations"
-    time_limit = "time_limit"
-    numerical_error = "numerical_error"
-    failed = "failed"
-
-    @property
-    def is_infeasible(self) -> bool:
-        return self in (Status.infeasible, Status.infeasible_inaccurate)
-
-    @classmethod
-    def worst(cls, statuses) -> "Status":
-        """The worst of some statuses (or their string values): infeasible last."""
-        order = [cls.optimal, cls.inaccurate, cls.max_iterations, cls.time_limit,
-                 cls.numerical_error, cls.failed, cls.infeasible_inaccurate, cls.infeasible]
-        return max((cls(s) for s in statuses), key=order.index)
-
-
-class SampleStatus(str, Enum):
-    """Per-sample outcome of a plan."""
-
-    ok = "ok"
-    no_exact_solution = "no_exact_solution"  # Eqs. (31)-(34) have no root; minimax contacts used
-    critical_force_raised = "critical_force_raised"  # the cones need f_cc > f_cc^d
-    singular = "singular"  # f_r vanishes or reverses: e12 perpendicular to f_r is undefined
-    inaccurate = "inaccurate"  # the solver's answer misses its tolerance
-    infeasible = "infeasible"
-    solver_failed = "solver_failed"
-
-
 def _validate_statuses(value):
-    return np.asarray([SampleStatus(v).value for v in value], dtype="<U24")
+    return np.asarray([SampleStatus(v).value for v in value], dtype=STATUS_DTYPE)
 
 
 SampleStatusColumn = Annotated[
@@ -628,18 +594,12 @@ def as_request(model: type[_Model], data: Any) -> Any:
     """Validate ``data`` (dict or model) into ``model``; errors become ProblemError."""
     from pydantic import ValidationError
 
-    from planner.errors import ProblemError
+    from planner.errors import ProblemError, deepest_error, field_path
 
     if isinstance(data, model):
         return data
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        errors = exc.errors()
-        # In a union (one value or one per sample) report the branch that got furthest.
-        def branch_tag(p):  # pydantic's names for union branches, not field names
-            return isinstance(p, str) and ("constrained" in p or p.startswith("list["))
-
-        err = max(errors, key=lambda e: len([p for p in e["loc"] if not branch_tag(p)]))
-        loc = ".".join(str(p) for p in err["loc"] if not branch_tag(p))
-        raise ProblemError(loc, err["msg"]) from None
+        err = deepest_error(exc.errors())  # in a union, the branch that got furthest
+        raise ProblemError(field_path(err["loc"]), err["msg"]) from None

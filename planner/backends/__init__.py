@@ -69,6 +69,13 @@ def available_backends() -> list[str]:
 
 
 def get_backend(name: str) -> Backend:
+    """Return the backend called ``name``.
+
+    Raises
+    ------
+    SolverNotFound
+        No such backend is installed; the error names the installed ones.
+    """
     reg = _registry()
     if name not in reg:
         raise SolverNotFound(name, list(reg))

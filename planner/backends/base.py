@@ -1,24 +1,100 @@
-"""What every force-allocation backend provides."""
+"""What every force-allocation backend provides, and the shape of a settings table."""
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from planner.allocation import ForceProblem, ForceSolution
-from planner.models import BackendOptions, Status
+from planner.errors import PlannerError, ProblemError, SolverError
+from planner.force_problem import ForceProblem, residuals
+from planner.force_solution import ForceSolution
+from planner.models import BackendOptions
+from planner.status import Status
 
 DEFAULT_TOL = 1e-9
 
 
 @dataclass(frozen=True)
 class Capabilities:
-    qp: bool = True  # quadratic objective, linear cones
-    socp: bool = False  # exact second-order cones (3D friction)
-    batched: bool = False  # all samples in one problem
+    """What a backend can solve.
+
+    Attributes
+    ----------
+    qp : bool
+        Quadratic objective with linear cones.
+    socp : bool
+        Exact second-order cones (3D friction, Eq. (16)).
+    batched : bool
+        All samples in one problem.
+    warm_start : bool
+        Starts each sample from the previous answer.
+    linear_cost : bool
+        Takes a linear cost ``q`` (the elastic problem of :mod:`planner.diagnosis`).
+    """
+
+    qp: bool = True
+    socp: bool = False
+    batched: bool = False
     warm_start: bool = False
+    linear_cost: bool = True
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """A solver's own option names for our :class:`~planner.models.BackendOptions`.
+
+    Attributes
+    ----------
+    tolerance : tuple of str
+        Options set to the tolerance (never below ``tolerance_floor``).
+    max_iterations : tuple of (str, int) or None
+        The iteration-limit option and its value when none is requested.
+    time_limit : str or None
+        The time-limit option [s].
+    fixed : dict
+        Options always passed.
+    via : dict
+        Extra options for one interface (``"cvxpy"``, ``"qpsolvers"``, ``"native"``).
+    tolerance_floor : float
+        Smallest tolerance the solver can meet.
+    """
+
+    tolerance: tuple[str, ...] = ()
+    max_iterations: tuple[str, int] | None = None
+    time_limit: str | None = None
+    fixed: Mapping[str, Any] = field(default_factory=dict)
+    via: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    tolerance_floor: float = 0.0
+
+    def build(self, tol: float, options: BackendOptions, interface: str) -> dict[str, Any]:
+        """Return the keyword options for one solve through ``interface``."""
+        s: dict[str, Any] = {name: max(tol, self.tolerance_floor) for name in self.tolerance}
+        s.update(self.fixed)
+        s.update(self.via.get(interface, {}))
+        if self.max_iterations is not None:
+            name, default = self.max_iterations
+            s[name] = options.max_iterations or default
+        if self.time_limit is not None and options.time_limit_s:
+            s[self.time_limit] = options.time_limit_s
+        return s
+
+
+def lookup_status(table: Mapping[Any, Status], native: Any, solver: str) -> Status:
+    """Map a native status through a backend's ``STATUS_MAP``; an unknown one is an error.
+
+    Raises
+    ------
+    SolverError
+        The solver reported a status its table does not list.
+    """
+    try:
+        return table[native]
+    except KeyError:
+        raise SolverError(f"{solver} returned the undocumented status {native!r}") from None
 
 
 class Backend:
@@ -33,18 +109,29 @@ class Backend:
     capabilities: Capabilities = Capabilities()
 
     def version(self) -> str:
+        """Versions of the packages the backend drives."""
         return "unknown"
 
     def solve(self, problem: ForceProblem, options: BackendOptions | None = None) -> ForceSolution:
-        from planner.errors import PlannerError, ProblemError, SolverError
+        """Solve every sample of ``problem``.
 
+        Raises
+        ------
+        ProblemError
+            Cones or a linear cost the backend cannot take, or non-finite data.
+        SolverError
+            The solver failed in a way that is not a status.
+        """
         options = options or BackendOptions()
         if problem.has_soc and not self.capabilities.socp:
             raise ProblemError(
                 "backend", f"{self.name} cannot solve second-order cones; build with cone='pyramid'"
             )
-        for name in ("A", "b", "G", "h", "C", "c"):
-            if not np.all(np.isfinite(getattr(problem, name))):
+        if problem.q is not None and not self.capabilities.linear_cost:
+            raise ProblemError("backend", f"{self.name} cannot take a linear cost")
+        for name in ("A", "b", "G", "h", "C", "c", "q"):
+            value = getattr(problem, name)
+            if value is not None and not np.all(np.isfinite(value)):
                 raise ProblemError(name, "problem data must be finite")
         try:
             sol = self._solve(problem, options)
@@ -68,7 +155,13 @@ class Backend:
 
     @staticmethod
     def tol(options: BackendOptions) -> float:
+        """The requested tolerance, or the default 1e-9."""
         return options.tolerance or DEFAULT_TOL
+
+
+def linear_cost(problem: ForceProblem) -> np.ndarray:
+    """The (N, n) linear cost of the problem (zeros when it has none)."""
+    return np.zeros((problem.size, problem.n)) if problem.q is None else problem.q
 
 
 def accuracy_status(problem: ForceProblem, x: np.ndarray, tol: float,
@@ -79,43 +172,22 @@ def accuracy_status(problem: ForceProblem, x: np.ndarray, tol: float,
     misses the constraints by more than 1e3 tol (relative to the load) is
     reported inaccurate, never optimal. ``res`` passes residuals already computed.
     """
-    from planner.allocation import residuals
-
     bal, viol = residuals(problem, np.nan_to_num(x)) if res is None else res
     scale = 1.0 + np.abs(problem.b).max(axis=1) + np.abs(problem.h).max(axis=1, initial=0.0)
     ok = np.all(np.isfinite(x), axis=1) & (bal <= 1e3 * tol * scale) & (viol <= 1e3 * tol * scale)
     return np.where(ok, Status.optimal.value, Status.inaccurate.value)
 
 
-def status_from_word(native: str) -> Status:
-    """Map a solver's native status word (OSQP, Clarabel, ECOS, SCS, proxqp, piqp) to ours.
-
-    Order matters: "primal infeasible inaccurate" / "AlmostPrimalInfeasible" are
-    infeasible_inaccurate, "solved inaccurate" / "close to optimal" inaccurate, never optimal.
-    """
-    w = native.lower().replace("_", " ")
-    infeasible = "infeasible" in w and "dual" not in w
-    rough = "inaccurate" in w or "almost" in w or "close to optimal" in w
-    if infeasible:
-        return Status.infeasible_inaccurate if rough else Status.infeasible
-    if rough:
-        return Status.inaccurate
-    if w in ("solved", "optimal") or w.endswith(" solved") and "not" not in w:
-        return Status.optimal
-    if "iteration" in w or "max iter" in w:
-        return Status.max_iterations
-    if "time" in w:
-        return Status.time_limit
-    return Status.failed
-
-
 class Timer:
-    def __init__(self):
-        self.total = 0.0
+    """Accumulates wall time over ``with`` blocks [s]."""
 
-    def __enter__(self):
+    def __init__(self) -> None:
+        self.total = 0.0
+        self._t = 0.0
+
+    def __enter__(self) -> Timer:
         self._t = time.perf_counter()
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.total += time.perf_counter() - self._t

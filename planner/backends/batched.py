@@ -15,9 +15,17 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from planner.allocation import ForceProblem, ForceSolution
-from planner.backends.base import Backend, Capabilities, accuracy_status, status_from_word
-from planner.models import BackendOptions, Status
+from typing import Any
+
+from planner.backends import clarabel_, osqp_
+from planner.backends.base import Backend, Capabilities, accuracy_status, linear_cost
+from planner.force_problem import ForceProblem
+from planner.force_solution import ForceSolution
+from planner.models import BackendOptions
+from planner.status import Status
+
+# One stacked solve: (x or None, status, iterations, build time [s], solve time [s]).
+StackResult = tuple[np.ndarray | None, Status, int, float, float]
 
 
 def block_diag(M: np.ndarray) -> sp.csc_matrix:
@@ -30,7 +38,9 @@ def block_diag(M: np.ndarray) -> sp.csc_matrix:
 
 
 class _Batched(Backend):
-    def _solve_stack(self, problem: ForceProblem, options: BackendOptions):
+    """Solve the block-diagonal stack, bisecting it around samples that spoil it."""
+
+    def _solve_stack(self, problem: ForceProblem, options: BackendOptions) -> StackResult:
         raise NotImplementedError
 
     def _solve(self, problem: ForceProblem, options: BackendOptions) -> ForceSolution:
@@ -40,7 +50,7 @@ class _Batched(Backend):
         iters = np.zeros(N, dtype=int)
         times = {"build": 0.0, "solve": 0.0}
 
-        def run(idx: np.ndarray):
+        def run(idx: np.ndarray) -> None:
             sub = problem.subset(idx)
             x, st, it, tb, ts = self._solve_stack(sub, options)
             times["build"] += tb
@@ -67,16 +77,19 @@ class _Batched(Backend):
 
 
 class BatchedOSQP(_Batched):
+    """All samples in one OSQP problem."""
+
     name = "batched:osqp"
     solver = "osqp"
     capabilities = Capabilities(qp=True, socp=False, batched=True, warm_start=False)
 
     def version(self) -> str:
+        """The OSQP version."""
         import osqp
 
         return f"osqp {osqp.__version__}"
 
-    def _solve_stack(self, problem: ForceProblem, options: BackendOptions):
+    def _solve_stack(self, problem: ForceProblem, options: BackendOptions) -> StackResult:
         import osqp
 
         t0 = time.perf_counter()
@@ -85,32 +98,31 @@ class BatchedOSQP(_Batched):
         M = sp.vstack([block_diag(problem.A), block_diag(problem.G)], format="csc")
         lo = np.r_[problem.b.ravel(), np.full(problem.G.shape[1] * N, -np.inf)]
         hi = np.r_[problem.b.ravel(), problem.h.ravel()]
-        tol = self.tol(options)
         solver = osqp.OSQP()
-        settings = dict(verbose=False, eps_abs=tol, eps_rel=tol, polishing=True,
-                        max_iter=options.max_iterations or 200000)
-        if options.time_limit_s:
-            settings["time_limit"] = options.time_limit_s
-        solver.setup(P, np.zeros(N * n), M, lo, hi, **settings)
+        settings = osqp_.SETTINGS.build(self.tol(options), options, "native")
+        solver.setup(P, linear_cost(problem).ravel(), M, lo, hi, **settings)
         t1 = time.perf_counter()
         res = solver.solve()
         t2 = time.perf_counter()
-        st = status_from_word(str(res.info.status))
+        st = osqp_.status_of(res.info)
         x = None if res.x is None or not np.all(np.isfinite(res.x)) else np.asarray(res.x)
         return x, st, int(res.info.iter), t1 - t0, t2 - t1
 
 
 class BatchedClarabel(_Batched):
+    """All samples in one Clarabel problem, exact second-order cones included."""
+
     name = "batched:clarabel"
     solver = "clarabel"
     capabilities = Capabilities(qp=True, socp=True, batched=True, warm_start=False)
 
     def version(self) -> str:
+        """The Clarabel version."""
         import clarabel
 
         return f"clarabel {clarabel.__version__}"
 
-    def _solve_stack(self, problem: ForceProblem, options: BackendOptions):
+    def _solve_stack(self, problem: ForceProblem, options: BackendOptions) -> StackResult:
         import clarabel
 
         t0 = time.perf_counter()
@@ -119,7 +131,7 @@ class BatchedClarabel(_Batched):
         P = sp.identity(N * n, format="csc")
         blocks = [block_diag(problem.A), block_diag(problem.G)]
         rhs = [problem.b.ravel(), problem.h.ravel()]
-        cones = [clarabel.ZeroConeT(N * m)]
+        cones: list[Any] = [clarabel.ZeroConeT(N * m)]
         if p:
             cones.append(clarabel.NonnegativeConeT(N * p))
         if Q:
@@ -130,27 +142,13 @@ class BatchedClarabel(_Batched):
             cones += [clarabel.SecondOrderConeT(3)] * (N * Q)
         A = sp.vstack(blocks, format="csc")
         settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        tol = self.tol(options)
-        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = tol
-        settings.max_iter = options.max_iterations or 200
-        if options.time_limit_s:
-            settings.time_limit = options.time_limit_s
-        solver = clarabel.DefaultSolver(P, np.zeros(N * n), A, np.concatenate(rhs), cones, settings)
+        for key, value in clarabel_.SETTINGS.build(self.tol(options), options, "native").items():
+            setattr(settings, key, value)
+        solver = clarabel.DefaultSolver(P, linear_cost(problem).ravel(), A, np.concatenate(rhs),
+                                        cones, settings)
         t1 = time.perf_counter()
         sol = solver.solve()
         t2 = time.perf_counter()
-        S = clarabel.SolverStatus
-        table = {
-            S.Solved: Status.optimal,
-            S.AlmostSolved: Status.inaccurate,
-            S.PrimalInfeasible: Status.infeasible,
-            S.AlmostPrimalInfeasible: Status.infeasible_inaccurate,
-            S.MaxIterations: Status.max_iterations,
-            S.MaxTime: Status.time_limit,
-            S.NumericalError: Status.numerical_error,
-            S.InsufficientProgress: Status.numerical_error,
-        }
-        st = table.get(sol.status, Status.failed)
+        st = clarabel_.status_of(sol.status)
         x = np.asarray(sol.x) if st in (Status.optimal, Status.inaccurate) else None
         return x, st, int(sol.iterations), t1 - t0, t2 - t1

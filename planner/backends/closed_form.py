@@ -18,21 +18,30 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.allocation import ForceProblem, ForceSolution, det3, gram, residuals, solve3
+from collections.abc import Callable
+
 from planner.backends.base import Backend, Capabilities, Timer, accuracy_status
 from planner.errors import ProblemError
-from planner.models import Status
+from planner.force_problem import ForceProblem, residuals
+from planner.force_solution import ForceSolution
+from planner.kernels import det3, gram, solve3
+from planner.models import BackendOptions
+from planner.status import Status
 
 
 class ClosedForm(Backend):
+    """The analytic minimum-norm allocation of Section 3.1, vectorised over samples."""
+
     name = "closed-form"
     solver = "numpy"
-    capabilities = Capabilities(qp=True, socp=False, batched=True, warm_start=False)
+    capabilities = Capabilities(qp=True, socp=False, batched=True, warm_start=False,
+                                linear_cost=False)
 
     def version(self) -> str:
+        """The numpy version."""
         return f"numpy {np.__version__}"
 
-    def _solve(self, problem: ForceProblem, options) -> ForceSolution:
+    def _solve(self, problem: ForceProblem, options: BackendOptions) -> ForceSolution:
         with Timer() as t_build:
             m, n = problem.A.shape[1:]
             if n - m != 1:
@@ -44,7 +53,7 @@ class ClosedForm(Backend):
         with Timer() as t_solve:
             A = problem.A
             # Null vector by cofactors: N_j = (-1)^j det(A without column j).
-            det = det3 if m == 3 else np.linalg.det
+            det: Callable[[np.ndarray], np.ndarray] = det3 if m == 3 else np.linalg.det
             cols = [[k for k in range(n) if k != j] for j in range(n)]
             minors = np.stack([det(A[:, :, c]) for c in cols], axis=1)
             null = minors * (-1.0) ** np.arange(n)
@@ -53,7 +62,7 @@ class ClosedForm(Backend):
             # Minimum-norm particular solution f_m = A^T (A A^T)^-1 b (Section 3.1, [19]).
             AAt = gram(A)
 
-            def solve(rhs):
+            def solve(rhs: np.ndarray) -> np.ndarray:
                 return solve3(AAt, rhs) if m == 3 else np.linalg.solve(AAt, rhs[..., None])[..., 0]
 
             f_m = np.einsum("nik,ni->nk", A, solve(problem.b))

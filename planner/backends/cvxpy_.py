@@ -1,80 +1,75 @@
 """``cvxpy:SOLVER``: a parameterised cvxpy problem, built once, re-solved per sample.
 
 The problem data enter as cvxpy Parameters (DPP), so cvxpy canonicalises once
-and each re-solve only refills the numbers.
+and each re-solve only refills the numbers. cvxpy maps the solver's status to
+its own; :data:`STATUS_MAP` maps cvxpy's documented statuses
+(``cvxpy.settings``) to ours. cvxpy raises ``SolverError`` for its
+``solver_error`` status (Clarabel's ``NumericalError``, for one), which is
+``numerical_error`` here as it is through the native interfaces.
 """
 
 from __future__ import annotations
 
+import importlib.metadata as md
 import time
+from typing import Any
 
 import numpy as np
 
-from planner.allocation import ForceProblem, ForceSolution
-from planner.backends.base import Backend, Capabilities, accuracy_status
-from planner.models import BackendOptions, Status
+from planner.backends import clarabel_, ecos_, osqp_, scs_
+from planner.backends.base import (
+    Backend,
+    Capabilities,
+    SolverSettings,
+    accuracy_status,
+    lookup_status,
+)
+from planner.force_problem import ForceProblem
+from planner.force_solution import ForceSolution
+from planner.models import BackendOptions
+from planner.status import Status
 
-SOLVERS = {
-    # name: (socp, warm_start)
-    "CLARABEL": (True, False),
-    "OSQP": (False, True),
-    "SCS": (True, True),
-    "ECOS": (True, False),
+STATUS_MAP: dict[str, Status] = {
+    "optimal": Status.optimal,
+    "optimal_inaccurate": Status.inaccurate,
+    "infeasible": Status.infeasible,
+    "infeasible_inaccurate": Status.infeasible_inaccurate,
+    # 1/2 |x|^2 is bounded below, so "unbounded" is a numerical artefact and
+    # "infeasible or unbounded" can only be infeasible.
+    "unbounded": Status.failed,
+    "unbounded_inaccurate": Status.failed,
+    "infeasible_or_unbounded": Status.infeasible_inaccurate,
+    "user_limit": Status.max_iterations,  # cvxpy's one status for iteration and time limits
+    "solver_error": Status.numerical_error,
+}
+
+# name: (socp, warm_start, package, settings table)
+SOLVERS: dict[str, tuple[bool, bool, str, SolverSettings]] = {
+    "CLARABEL": (True, False, "clarabel", clarabel_.SETTINGS),
+    "OSQP": (False, True, "osqp", osqp_.SETTINGS),
+    "SCS": (True, True, "scs", scs_.SETTINGS),
+    "ECOS": (True, False, "ecos", ecos_.SETTINGS),
 }
 
 
-def _settings(solver: str, tol: float, options: BackendOptions) -> dict:
-    s: dict = {}
-    if solver == "CLARABEL":
-        s.update(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, tol_ktratio=1e-8,
-                 max_iter=options.max_iterations or 200)
-        if options.time_limit_s:
-            s["time_limit"] = options.time_limit_s
-    elif solver == "OSQP":
-        s.update(eps_abs=tol, eps_rel=tol, polish=True, max_iter=options.max_iterations or 200000,
-                 eps_prim_inf=1e-7, eps_dual_inf=1e-7)
-        if options.time_limit_s:
-            s["time_limit"] = options.time_limit_s
-    elif solver == "SCS":
-        s.update(eps_abs=tol, eps_rel=tol, max_iters=options.max_iterations or 500000,
-                 eps_infeas=1e-9)
-        if options.time_limit_s:
-            s["time_limit_secs"] = options.time_limit_s
-    elif solver == "ECOS":
-        t = max(tol, 1e-8)  # ECOS stalls below 1e-8
-        s.update(abstol=t, reltol=t, feastol=t, max_iters=options.max_iterations or 200)
-    return s
-
-
 class CvxpyBackend(Backend):
-    def __init__(self, solver: str):
+    """One cvxpy solver, re-solving a parameterised problem per sample."""
+
+    def __init__(self, solver: str) -> None:
         import cvxpy as cp
 
         self._cp = cp
         self.solver_name = solver
         self.name = f"cvxpy:{solver}"
         self.solver = f"cvxpy+{solver.lower()}"
-        socp, warm = SOLVERS[solver]
+        socp, warm, self._package, self._settings = SOLVERS[solver]
         self.capabilities = Capabilities(qp=True, socp=socp, batched=False, warm_start=warm)
-        cp_ = cp
-        self._status = {
-            cp_.OPTIMAL: Status.optimal,
-            cp_.OPTIMAL_INACCURATE: Status.inaccurate,
-            cp_.INFEASIBLE: Status.infeasible,
-            cp_.INFEASIBLE_INACCURATE: Status.infeasible_inaccurate,
-            cp_.UNBOUNDED: Status.failed,
-            cp_.UNBOUNDED_INACCURATE: Status.failed,
-            cp_.USER_LIMIT: Status.max_iterations,
-            cp_.SOLVER_ERROR: Status.numerical_error,
-        }
 
     def version(self) -> str:
-        import importlib.metadata as md
+        """Versions of cvxpy and the solver package."""
+        return f"cvxpy {self._cp.__version__}, {self._package} {md.version(self._package)}"
 
-        pkg = {"CLARABEL": "clarabel", "OSQP": "osqp", "SCS": "scs", "ECOS": "ecos"}[self.solver_name]
-        return f"cvxpy {self._cp.__version__}, {pkg} {md.version(pkg)}"
-
-    def _build(self, problem: ForceProblem):
+    def _build(self, problem: ForceProblem) -> tuple[Any, ...]:
         cp = self._cp
         m, n = problem.A.shape[1:]
         p = problem.G.shape[1]
@@ -92,15 +87,20 @@ class CvxpyBackend(Backend):
             cons.append(cp.norm(C @ x) <= c @ x)
             Cs.append(C)
             cs.append(c)
-        prob = cp.Problem(cp.Minimize(0.5 * cp.sum_squares(x)), cons)
-        return prob, x, A, b, G, h, Cs, cs
+        objective = 0.5 * cp.sum_squares(x)
+        q = None
+        if problem.q is not None:
+            q = cp.Parameter(n)
+            objective = objective + q @ x
+        prob = cp.Problem(cp.Minimize(objective), cons)
+        return prob, x, A, b, G, h, Cs, cs, q
 
     def _solve(self, problem: ForceProblem, options: BackendOptions) -> ForceSolution:
         cp = self._cp
         t0 = time.perf_counter()
-        prob, x, A, b, G, h, Cs, cs = self._build(problem)
+        prob, x, A, b, G, h, Cs, cs, q = self._build(problem)
         build = time.perf_counter() - t0
-        settings = _settings(self.solver_name, self.tol(options), options)
+        settings = self._settings.build(self.tol(options), options, "cvxpy")
         N, n = problem.size, problem.n
         out = np.full((N, n), np.nan)
         status: list[Status] = []
@@ -110,15 +110,17 @@ class CvxpyBackend(Backend):
             A.value, b.value = problem.A[i], problem.b[i]
             if G is not None:
                 G.value, h.value = problem.G[i], problem.h[i]
-            for q in range(len(Cs)):
-                Cs[q].value, cs[q].value = problem.C[i, q], problem.c[i, q]
+            for k in range(len(Cs)):
+                Cs[k].value, cs[k].value = problem.C[i, k], problem.c[i, k]
+            if q is not None and problem.q is not None:
+                q.value = problem.q[i]
             t = time.perf_counter()
             try:
                 prob.solve(solver=self.solver_name, warm_start=options.warm_start and
                            self.capabilities.warm_start, **settings)
-                st = self._status.get(prob.status, Status.failed)
-            except cp.SolverError:
-                st = Status.numerical_error
+                st = lookup_status(STATUS_MAP, prob.status, self.name)
+            except cp.SolverError:  # cvxpy's "solver_error" status, raised
+                st = STATUS_MAP["solver_error"]
             dt = time.perf_counter() - t
             if i == 0:  # the first solve canonicalises the parameterised problem: build time
                 build += dt

@@ -1,7 +1,9 @@
 """``qpsolvers:NAME``: every QP solver that qpsolvers finds installed, one solve per sample.
 
 Statuses: qpsolvers says only whether a solution was found. Where the solver's
-native status is in ``Solution.extras`` it is mapped through the table below;
+native status is in ``Solution.extras`` it is mapped through that solver's own
+table (:data:`STATUS_MAP`: Clarabel's, OSQP's, SCS's and ECOS's from their
+modules, proxqp's and PIQP's here);
 where it is not (daqp, HiGHS, quadprog through qpsolvers), a failed solve is
 followed by a phase-one problem on the same solver (minimise the total
 violation of the inequality rows, which is always feasible): a positive
@@ -15,64 +17,111 @@ import os
 import sys
 import time
 import warnings
+from collections.abc import Iterator
 
 import numpy as np
 
-from planner.allocation import ForceProblem, ForceSolution
-from planner.backends.base import Backend, Capabilities, accuracy_status, status_from_word
-from planner.models import BackendOptions, Status
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from planner.backends import clarabel_, ecos_, osqp_, scs_
+from planner.backends.base import (
+    Backend,
+    Capabilities,
+    SolverSettings,
+    accuracy_status,
+    linear_cost,
+    lookup_status,
+)
+from planner.force_problem import ForceProblem
+from planner.force_solution import ForceSolution
+from planner.models import BackendOptions
+from planner.status import Status
 
 WARM = {"osqp", "proxqp", "piqp", "daqp", "scs", "highs"}
 
+# proxsuite's documented ``proxqp.QPSolverOutput`` members, by name.
+PROXQP_STATUS_MAP: dict[str, Status] = {
+    "PROXQP_SOLVED": Status.optimal,
+    "PROXQP_MAX_ITER_REACHED": Status.max_iterations,
+    "PROXQP_PRIMAL_INFEASIBLE": Status.infeasible,
+    # Only with primal_infeasibility_solving (off here): the closest feasible problem was solved.
+    "PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE": Status.infeasible,
+    "PROXQP_DUAL_INFEASIBLE": Status.failed,  # 1/2 |x|^2 is bounded below
+    "PROXQP_NOT_RUN": Status.failed,
+}
+
+# PIQP's documented ``piqp.Status`` members, by name.
+PIQP_STATUS_MAP: dict[str, Status] = {
+    "PIQP_SOLVED": Status.optimal,
+    "PIQP_MAX_ITER_REACHED": Status.max_iterations,
+    "PIQP_PRIMAL_INFEASIBLE": Status.infeasible,
+    "PIQP_DUAL_INFEASIBLE": Status.failed,  # 1/2 |x|^2 is bounded below
+    "PIQP_NUMERICS": Status.numerical_error,
+    "PIQP_UNSOLVED": Status.failed,
+    "PIQP_INVALID_SETTINGS": Status.failed,
+}
+
+# Each solver's native status table, as qpsolvers hands the status over; daqp, HiGHS and
+# quadprog hand over none (see the module docstring).
+STATUS_MAP: dict[str, Mapping[Any, Status]] = {
+    "clarabel": clarabel_.STATUS_MAP,
+    "osqp": osqp_.STATUS_MAP,
+    "scs": scs_.STATUS_MAP,
+    "ecos": ecos_.STATUS_MAP,
+    "proxqp": PROXQP_STATUS_MAP,
+    "piqp": PIQP_STATUS_MAP,
+}
 
 
-def _settings(solver: str, tol: float, options: BackendOptions) -> dict:
-    if solver == "osqp":
-        s = dict(eps_abs=tol, eps_rel=tol, polish=True, max_iter=options.max_iterations or 200000)
-        if options.time_limit_s:
-            s["time_limit"] = options.time_limit_s
-        return s
-    if solver == "clarabel":
-        s = dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, max_iter=options.max_iterations or 200)
-        if options.time_limit_s:
-            s["time_limit"] = options.time_limit_s
-        return s
-    if solver == "proxqp":
-        return dict(eps_abs=tol, eps_rel=0.0, max_iter=options.max_iterations or 10000)
-    if solver == "piqp":
-        return dict(eps_abs=tol, eps_rel=tol, max_iter=options.max_iterations or 250)
-    if solver == "scs":
-        s = dict(eps_abs=tol, eps_rel=tol, max_iters=options.max_iterations or 500000)
-        if options.time_limit_s:
-            s["time_limit_secs"] = options.time_limit_s
-        return s
-    if solver == "ecos":  # ECOS stalls below 1e-8 ("close to optimal")
-        t = max(tol, 1e-8)
-        return dict(abstol=t, reltol=t, feastol=t)
-    if solver == "highs":
-        s = dict(primal_feasibility_tolerance=max(tol, 1e-10), dual_feasibility_tolerance=max(tol, 1e-10),
-                 output_flag=False)
-        if options.time_limit_s:
-            s["time_limit"] = options.time_limit_s
-        return s
-    return {}
+def _enum_name(value: Any) -> str:
+    return str(getattr(value, "name", value)).rsplit(".", 1)[-1]
 
 
-def _native_status(solver: str, extras: dict) -> str | None:
-    """The solver's own status word, where qpsolvers keeps it."""
-    if solver == "clarabel":
-        return str(extras.get("status", "")) or None
-    if solver in ("osqp", "proxqp", "piqp") and "info" in extras:
-        return str(getattr(extras["info"], "status", "")) or None
-    if solver == "ecos":
-        return str(extras.get("infostring", "")) or None
-    if solver == "scs":
-        return str(extras.get("status", "")) or None
-    return None
+# How to read the native status out of ``Solution.extras``, solver by solver.
+_NATIVE: dict[str, Callable[[dict[str, Any]], Any]] = {
+    "clarabel": lambda e: str(e["status"]),
+    "osqp": lambda e: _osqp_name(e["info"]),
+    "scs": lambda e: scs_.status_name(e["status_val"]),
+    "ecos": lambda e: int(e["exitFlag"]),
+    "proxqp": lambda e: _enum_name(e["info"].status),
+    "piqp": lambda e: _enum_name(e["info"].status),
+}
+
+
+def _osqp_name(info: Any) -> str:
+    import osqp
+
+    return osqp.SolverStatus(int(info.status_val)).name
+
+
+SETTINGS: dict[str, SolverSettings] = {
+    "clarabel": clarabel_.SETTINGS,
+    "osqp": osqp_.SETTINGS,
+    "scs": scs_.SETTINGS,
+    "ecos": ecos_.SETTINGS,
+    "proxqp": SolverSettings(tolerance=("eps_abs",), fixed={"eps_rel": 0.0},
+                             max_iterations=("max_iter", 10000)),
+    "piqp": SolverSettings(tolerance=("eps_abs", "eps_rel"), max_iterations=("max_iter", 250)),
+    "highs": SolverSettings(
+        tolerance=("primal_feasibility_tolerance", "dual_feasibility_tolerance"),
+        tolerance_floor=1e-10, time_limit="time_limit", fixed={"output_flag": False},
+    ),
+}
+
+
+def native_status(solver: str, extras: dict[str, Any]) -> Status | None:
+    """Our status from the native status qpsolvers keeps in ``extras``, or None if it keeps none."""
+    read = _NATIVE.get(solver)
+    if read is None or not extras:
+        return None
+    return lookup_status(STATUS_MAP[solver], read(extras), solver)
 
 
 class QpsolversBackend(Backend):
-    def __init__(self, solver: str):
+    """One solver through qpsolvers, one solve per sample."""
+
+    def __init__(self, solver: str) -> None:
         import qpsolvers
 
         self._qp = qpsolvers
@@ -83,6 +132,7 @@ class QpsolversBackend(Backend):
                                          warm_start=solver in WARM)
 
     def version(self) -> str:
+        """Versions of qpsolvers and the solver package."""
         import importlib.metadata as md
 
         pkg = {"proxqp": "proxsuite", "highs": "highspy"}.get(self.solver_name, self.solver_name)
@@ -92,13 +142,15 @@ class QpsolversBackend(Backend):
             v = "unknown"
         return f"qpsolvers {self._qp.__version__}, {pkg} {v}"
 
-    def _one(self, P, q, G, h, A, b, init, settings):
+    def _one(self, P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray, A: np.ndarray,
+             b: np.ndarray, init: np.ndarray | None, settings: dict[str, Any]) -> Any:
         prob = self._qp.Problem(P, q, G if G.size else None, h if h.size else None, A, b)
         with warnings.catch_warnings(), _quiet_first_highs(self.solver_name):
             warnings.simplefilter("ignore")
             return self._qp.solve_problem(prob, solver=self.solver_name, initvals=init, **settings)
 
-    def _phase_one_violation(self, problem: ForceProblem, i: int, settings) -> float | None:
+    def _phase_one_violation(self, problem: ForceProblem, i: int, settings: dict[str, Any]
+                             ) -> float | None:
         """Least total violation of G x <= h subject to A x = b, on this same solver."""
         n, p = problem.n, problem.G.shape[1]
         if p == 0:
@@ -116,9 +168,10 @@ class QpsolversBackend(Backend):
 
     def _solve(self, problem: ForceProblem, options: BackendOptions) -> ForceSolution:
         tol = self.tol(options)
-        settings = _settings(self.solver_name, tol, options)
+        table = SETTINGS.get(self.solver_name)
+        settings = {} if table is None else table.build(tol, options, "qpsolvers")
         N, n = problem.size, problem.n
-        P, q = np.eye(n), np.zeros(n)
+        P, q = np.eye(n), linear_cost(problem)
         out = np.full((N, n), np.nan)
         status: list[Status] = []
         iters = np.zeros(N, dtype=int)
@@ -126,7 +179,7 @@ class QpsolversBackend(Backend):
         prev = None
         for i in range(N):
             t = time.perf_counter()
-            sol = self._one(P, q, problem.G[i], problem.h[i], problem.A[i], problem.b[i],
+            sol = self._one(P, q[i], problem.G[i], problem.h[i], problem.A[i], problem.b[i],
                             prev if (options.warm_start and self.capabilities.warm_start) else None,
                             settings)
             elapsed = time.perf_counter() - t
@@ -143,9 +196,9 @@ class QpsolversBackend(Backend):
                 st = Status(accuracy_status(problem.sample(i), out[i:i + 1], tol)[0])
                 prev = sol.x
             else:
-                native = _native_status(self.solver_name, extras)
+                native = native_status(self.solver_name, extras)
                 if native is not None:
-                    st = status_from_word(native)
+                    st = native
                     if st is Status.inaccurate and sol.x is not None and np.all(np.isfinite(sol.x)):
                         out[i] = sol.x  # an inaccurate answer is kept, and said to be inaccurate
                 else:
@@ -159,7 +212,7 @@ _HIGHS_GREETED = False
 
 
 @contextlib.contextmanager
-def _quiet_first_highs(solver: str):
+def _quiet_first_highs(solver: str) -> Iterator[None]:
     """HiGHS writes a copyright banner to the C-level stdout on first use; send it to /dev/null."""
     global _HIGHS_GREETED
     if solver != "highs" or _HIGHS_GREETED:

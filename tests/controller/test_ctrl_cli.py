@@ -47,10 +47,7 @@ def test_simulate_writes_metrics_trajectory_and_figures(tmp_path):
         assert (tmp_path / name).stat().st_size > 1000
 
 
-def test_http_plan_source_posts_the_request_and_parses_a_plan():
-    pytest.importorskip("planner.models")
-    from planner.models import Plan
-
+def test_http_plan_source_posts_the_request_and_reports_an_http_error():
     seen = {}
 
     def handler(request: httpx.Request) -> httpx.Response:
@@ -64,7 +61,6 @@ def test_http_plan_source_posts_the_request_and_parses_a_plan():
         src.get_plan({"critical_force": 10.0})
     assert seen["url"] == "http://svc:8000/v1/plans"
     assert seen["body"] == {"critical_force": 10.0}
-    assert Plan is not None
 
 
 def test_plan_arrays_accepts_dicts():

@@ -141,7 +141,7 @@ def test_3d_conic_backends_agree(seed):
 def test_3d_pyramid_backends_agree_and_are_conservative(seed):
     req = _grasp3d(np.random.default_rng(seed), l=3 + seed % 2)
     results = {b: planner.allocate(req, backend=b) for b in QP_ONLY}
-    ref = results["qpsolvers:quadprog"] if "qpsolvers:quadprog" in results else next(iter(results.values()))
+    ref = results["qpsolvers:quadprog"]  # quadprog is a dependency: its absence fails here
     soc = planner.allocate(req, backend="cvxpy:CLARABEL")
     mu_eff = 0.8 * (1 - pyramid_conservatism(8))
     for name, res in results.items():
@@ -200,9 +200,7 @@ def test_unknown_backend_names_the_installed_ones(short_request):
 def test_property_backends_agree_on_generated_planar_loads(mu, fcc, tilt, load):
     prob = _planar_problem(mu=mu, fcc=fcc, tilt=np.array([tilt]), load=load)
     ref = get_backend("closed-form").solve(prob)
-    for name in ("qpsolvers:quadprog", "batched:clarabel", "qpsolvers:daqp"):
-        if name not in BACKENDS:
-            continue
+    for name in ("qpsolvers:quadprog", "batched:clarabel", "qpsolvers:daqp"):  # all required
         sol = get_backend(name).solve(prob)
         assert sol.infeasible()[0] == ref.infeasible()[0], (name, sol.status, ref.status)
         if not ref.infeasible()[0]:
@@ -266,20 +264,3 @@ def test_allocation_reports_the_friction_model_and_its_conservatism():
     assert soc.friction_model == "soc" and soc.friction_conservatism == 0.0
     assert pyr.friction_model == "pyramid"
     assert abs(pyr.friction_conservatism - (1 - np.cos(np.pi / 6))) < 1e-15
-
-
-@pytest.mark.parametrize(("word", "status"), [
-    ("solved", "optimal"), ("Solved", "optimal"), ("PROXQP_SOLVED", "optimal"),
-    ("solved inaccurate", "inaccurate"), ("AlmostSolved", "inaccurate"),
-    ("Close to optimal solution found", "inaccurate"),
-    ("primal infeasible", "infeasible"), ("PrimalInfeasible", "infeasible"),
-    ("primal infeasible inaccurate", "infeasible_inaccurate"),
-    ("AlmostPrimalInfeasible", "infeasible_inaccurate"), ("dual infeasible", "failed"),
-    ("maximum iterations reached", "max_iterations"), ("MaxIterations", "max_iterations"),
-    ("run time limit reached", "time_limit"), ("MaxTime", "time_limit"),
-    ("unsolved", "failed"), ("NumericalError", "failed"),
-])
-def test_native_status_words_map_to_one_status_type(word, status):
-    from planner.backends.base import status_from_word
-
-    assert status_from_word(word).value == status

@@ -3,7 +3,7 @@
 import copy
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import planner
@@ -150,8 +150,7 @@ def test_property_forces_rotate_with_the_scene(load, theta):
 @given(loads, st.tuples(st.floats(-20, 20), st.floats(-20, 20)))
 def test_property_external_force_enters_eq29(load, w):
     gx, gy, mass, fcc = load
-    if np.hypot(gx * mass - w[0], gy * mass - w[1]) < 0.5:
-        return
+    assume(np.hypot(gx * mass - w[0], gy * mass - w[1]) >= 0.5)
     p = planner.plan(_static_request((gx, gy), wrench=(w[0], w[1], 0.0), mass=mass, fcc=fcc))
     f = p.array("f1") + p.array("f2")
     np.testing.assert_allclose(f, np.broadcast_to(-mass * np.array([gx, gy]) - np.array(w), f.shape),
