@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-dev
 
-.PHONY: demo test install bench openapi serve lint clean
+.PHONY: demo test install bench openapi serve lint mutate clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -37,6 +37,13 @@ serve: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check planner service controller tests bench examples
+	$(BIN)/mypy
+
+# Mutation testing of the planner's physics modules ([tool.mutmut] in pyproject.toml):
+# CPU-heavy (about half an hour on 2 cores), never part of `make test`.
+mutate: $(STAMP)
+	$(BIN)/mutmut run --max-children 2
+	$(BIN)/python -m bench.mutation_report
 
 clean:
-	rm -rf $(VENV) .pytest_cache .hypothesis out
+	rm -rf $(VENV) .pytest_cache .hypothesis out mutants

@@ -9,6 +9,8 @@ interchangeable solver backends.
 >>> plan = planner.plan(json.load(open("examples/paper.json")))  # doctest: +SKIP
 """
 
+from typing import Any
+
 from planner.errors import PlannerError, ProblemError, SolverError, SolverNotFound
 from planner.models import (
     AllocationRequest,
@@ -34,7 +36,7 @@ __all__ = [
 ]
 
 
-def plan(request, *, backend: str | None = None) -> Plan:
+def plan(request: PlanRequest | dict[str, Any], *, backend: str | None = None) -> Plan:
     """Plan palm orientations and contact forces along an object trajectory.
 
     See :func:`planner.planning.plan`.
@@ -44,14 +46,16 @@ def plan(request, *, backend: str | None = None) -> Plan:
     return _plan(request, backend=backend)
 
 
-def allocate(request, *, backend: str | None = None) -> AllocationResult:
+def allocate(request: AllocationRequest | dict[str, Any], *, backend: str | None = None
+             ) -> AllocationResult:
     """Allocate contact forces at one instant. See :func:`planner.allocation.allocate`."""
     from planner.allocation import allocate as _allocate
 
     return _allocate(request, backend=backend)
 
 
-def compare(request, *, backends=None, reference: str | None = None) -> ComparisonReport:
+def compare(request: Any, *, backends: list[str] | None = None, reference: str | None = None
+            ) -> ComparisonReport:
     """Run one plan or allocation request on several backends. See :mod:`planner.comparison`."""
     from planner.comparison import compare as _compare
 

@@ -120,7 +120,8 @@ def allocation_result(req: AllocationRequest, problem: ForceProblem, sol: ForceS
     )
     return AllocationResult(
         friction_model=problem.cone,
-        friction_conservatism=pyramid_conservatism(problem.facets) if problem.cone == "pyramid" else 0.0,
+        friction_conservatism=(pyramid_conservatism(problem.facets)
+                               if problem.cone == "pyramid" and problem.facets else 0.0),
         status=status, forces=forces.tolist(), normal_forces=fn.tolist(),
         friction_angles=angles.tolist(), critical_force=fcc, internal_force=internal,
         balance_residual=float(bal[0]), cone_violation=float(viol[0]), diagnosis=diagnosis,

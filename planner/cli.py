@@ -13,11 +13,15 @@ import json
 import sys
 from importlib.metadata import entry_points
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from planner.errors import PlannerError
 
+if TYPE_CHECKING:
+    from planner.models import Plan
 
-def _load(path: str) -> dict:
+
+def _load(path: str) -> dict[str, Any]:
     try:
         text = sys.stdin.read() if path == "-" else Path(path).read_text()
     except OSError as exc:
@@ -28,26 +32,27 @@ def _load(path: str) -> dict:
         raise SystemExit(f"rolling-contacts: {path} is not JSON: {exc}") from None
 
 
-def _summary(plan) -> str:
+def _summary(plan: Plan) -> str:
     import numpy as np
 
+    t = plan.array("t")
     a1, a2 = plan.array("friction_angle1"), plan.array("friction_angle2")
     lines = [
         f"status            {plan.status.value} ({plan.solver.backend}, {plan.solver.solver_version})",
-        f"samples           {len(plan.t)} over {plan.t[-1] - plan.t[0]:.3f} s",
-        f"phi1 range        [{np.min(plan.phi1):.4f}, {np.max(plan.phi1):.4f}] rad",
-        f"phi2 range        [{np.min(plan.phi2):.4f}, {np.max(plan.phi2):.4f}] rad",
-        f"f_cc range        [{np.min(plan.f_cc):.6f}, {np.max(plan.f_cc):.6f}] N",
-        f"normal forces     >= {min(np.min(plan.normal_force1), np.min(plan.normal_force2)):.4f} N",
+        f"samples           {len(t)} over {t[-1] - t[0]:.3f} s",
+        f"phi1 range        [{np.min(plan.array('phi1')):.4f}, {np.max(plan.array('phi1')):.4f}] rad",
+        f"phi2 range        [{np.min(plan.array('phi2')):.4f}, {np.max(plan.array('phi2')):.4f}] rad",
+        f"f_cc range        [{np.min(plan.array('f_cc')):.6f}, {np.max(plan.array('f_cc')):.6f}] N",
+        f"normal forces     >= {min(np.min(plan.array('normal_force1')), np.min(plan.array('normal_force2'))):.4f} N",
         f"max |friction angle| {max(np.abs(a1).max(), np.abs(a2).max()):.3e} rad",
-        f"min friction margin  {np.min(plan.friction_margin):.4f} rad",
-        f"force closure     {int(np.sum(plan.force_closure))}/{len(plan.t)} samples",
+        f"min friction margin  {np.min(plan.array('friction_margin')):.4f} rad",
+        f"force closure     {int(np.sum(plan.array('force_closure')))}/{len(t)} samples",
         f"balance residual  {plan.solver.max_balance_residual:.2e}",
         f"cone violation    {plan.solver.max_cone_violation:.2e} N",
-        f"solve time        {plan.solver.solve_time_s * 1e3:.3f} ms "
-        f"(build {plan.solver.build_time_s * 1e3:.3f} ms)",
+        (f"solve time        {plan.solver.solve_time_s * 1e3:.3f} ms "
+         f"(build {plan.solver.build_time_s * 1e3:.3f} ms)"),
     ]
-    counts = {}
+    counts: dict[str, int] = {}
     for s in plan.sample_status:
         counts[s] = counts.get(s, 0) + 1
     lines.append("sample status     " + ", ".join(f"{k}: {v}" for k, v in counts.items()))
@@ -56,7 +61,8 @@ def _summary(plan) -> str:
     return "\n".join(lines)
 
 
-def cmd_plan(args) -> int:
+def cmd_plan(args: argparse.Namespace) -> int:
+    """Plan a request file and print a summary; exit 3 if the plan is infeasible."""
     import planner
     from planner.models import dump_plan_json
 
@@ -68,7 +74,8 @@ def cmd_plan(args) -> int:
     return 0 if not plan.status.is_infeasible else 3
 
 
-def cmd_compare(args) -> int:
+def cmd_compare(args: argparse.Namespace) -> int:
+    """Run a request on several backends and print the comparison (table or JSON)."""
     import planner
 
     names = [b.strip() for b in args.backends.split(",")] if args.backends else None
@@ -90,7 +97,8 @@ def cmd_compare(args) -> int:
     return 0
 
 
-def cmd_backends(args) -> int:
+def cmd_backends(args: argparse.Namespace) -> int:
+    """List the installed backends, their versions and what they solve."""
     from planner.backends import available_backends, get_backend
 
     for name in available_backends():
@@ -103,6 +111,7 @@ def cmd_backends(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """Return the parser with ``plan``, ``compare``, ``backends`` and the plugged-in commands."""
     parser = argparse.ArgumentParser(
         prog="rolling-contacts",
         description="Plan and control rolling contacts in two-arm manipulation "
@@ -131,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line; planner errors print one line and exit 2."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

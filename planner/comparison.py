@@ -10,13 +10,13 @@ conservatism.
 
 from __future__ import annotations
 
-import numpy as np
+from typing import Any, cast
 
-from typing import Any
+import numpy as np
 
 from planner.allocation import problem_from_request
 from planner.backends import Backend, available_backends, get_backend
-from planner.errors import PlannerError
+from planner.errors import PlannerError, ProblemError
 from planner.force_problem import ForceProblem, residuals
 from planner.force_solution import ForceSolution
 from planner.models import (
@@ -51,11 +51,17 @@ def compare(request: Any, *, backends: list[str] | None = None, reference: str |
     if isinstance(request, ComparisonRequest):
         backends = backends or request.backends
         reference = reference or request.reference
-        inner = request.plan if request.plan is not None else request.allocation
+        inner: PlanRequest | AllocationRequest | None = (
+            request.plan if request.plan is not None else request.allocation)
+        if inner is None:  # the model's validator refuses this; say so if it ever changes
+            raise ProblemError("plan", "give exactly one of `plan` or `allocation`")
     elif isinstance(request, dict):
         inner = as_request(AllocationRequest if "contacts" in request else PlanRequest, request)
-    else:
+    elif isinstance(request, (PlanRequest, AllocationRequest)):
         inner = request
+    else:
+        raise ProblemError("request", f"expected a plan, allocation or comparison request, "
+                                      f"got {type(request).__name__}")
     names = list(backends) if backends else available_backends()
     for name in names:
         get_backend(name)  # raises SolverNotFound naming the installed ones
@@ -65,7 +71,7 @@ def compare(request: Any, *, backends: list[str] | None = None, reference: str |
 
         options = inner.backend_options
         ctx = prepare(inner)
-        problems = {"exact": ctx.problem}
+        problems: dict[str, ForceProblem] = {"exact": cast(ForceProblem, ctx.problem)}
         planar = True
     else:
         options = inner.backend_options
@@ -76,7 +82,7 @@ def compare(request: Any, *, backends: list[str] | None = None, reference: str |
     get_backend(reference)
 
     def problem_for(backend: Backend) -> ForceProblem:
-        if isinstance(inner, PlanRequest):
+        if not isinstance(inner, AllocationRequest):
             return problems["exact"]
         key = "exact" if (len(inner.force) == 2 or backend.capabilities.socp) else "pyramid"
         if key not in problems:

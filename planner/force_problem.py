@@ -30,6 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from planner.errors import ProblemError
 from planner.friction_cone import linear_cone_rows, tangent_basis
@@ -234,7 +235,7 @@ def _reduce_equalities(
     det = det3(gram_) if gram_.shape[1] == 3 else np.linalg.det(gram_)
     if np.all(det > 1e-12 * np.prod(np.diagonal(gram_, axis1=1, axis2=2), axis=1)):
         return A, b, None, None
-    U, S, Vt = np.linalg.svd(A, full_matrices=False)
+    U, S, _ = np.linalg.svd(A, full_matrices=False)
     rank = (S > tol * S[:, :1]).sum(axis=1)
     r = int(rank.max())
     degenerate = rank < r
@@ -279,7 +280,8 @@ def residuals(problem: ForceProblem, x: np.ndarray) -> tuple[np.ndarray, np.ndar
     return bal, np.maximum(viol, 0.0)
 
 
-def _checked(points, normals, mu, force, moment, reference):
+def _checked(points: ArrayLike, normals: ArrayLike, mu: ArrayLike, force: ArrayLike,
+             moment: ArrayLike, reference: ArrayLike | None) -> tuple[np.ndarray, ...]:
     """Arrays of the builder's inputs, with their shapes and finiteness checked."""
     points = np.asarray(points, dtype=float)
     if points.ndim != 3 or points.shape[2] not in (2, 3) or points.shape[1] < 1:

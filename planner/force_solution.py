@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from planner.status import STATUS_DTYPE, Status
+
+
+def status_array(statuses: Iterable[Status | str | None]) -> np.ndarray:
+    """Return statuses as a fixed-width string array; an unset one (None) is ``failed``."""
+    return np.asarray([Status.failed.value if s is None else getattr(s, "value", s)
+                       for s in statuses], dtype=STATUS_DTYPE)
 
 
 @dataclass
@@ -42,9 +49,7 @@ class ForceSolution:
 
     def __post_init__(self) -> None:
         """Hold the statuses as a fixed-width string array."""
-        if not isinstance(self.status, np.ndarray):
-            self.status = np.asarray([getattr(s, "value", s) for s in self.status])
-        self.status = self.status.astype(STATUS_DTYPE, copy=False)
+        self.status = np.asarray(self.status).astype(STATUS_DTYPE, copy=False)
 
     def infeasible(self) -> np.ndarray:
         """Return the (N,) mask of samples reported infeasible (accurately or not)."""

@@ -38,10 +38,20 @@ def pyramid_conservatism(facets: int) -> float:
     return 1.0 - np.cos(np.pi / facets)
 
 
-def linear_cone_rows(n: np.ndarray, mu: np.ndarray, facets: int):
+def linear_cone_rows(n: np.ndarray, mu: np.ndarray, facets: int
+                     ) -> tuple[np.ndarray, list[str]]:
     """Rows R (..., r, d) with R f <= 0 for the linear cone of each contact, and row names.
 
-    2D: exact two edges. 3D: inscribed k-facet pyramid.
+    2D: exact two edges, Eq. (16). 3D: inscribed k-facet pyramid.
+
+    Parameters
+    ----------
+    n : numpy.ndarray
+        (..., d) inward unit normals.
+    mu : numpy.ndarray
+        (...) friction coefficients mu [-].
+    facets : int
+        Facets k of the 3D pyramid.
     """
     d = n.shape[-1]
     T = tangent_basis(n)

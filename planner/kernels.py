@@ -11,7 +11,7 @@ import numpy as np
 
 
 def det3(M: np.ndarray) -> np.ndarray:
-    """Determinants of a stack of 3 x 3 matrices (..., 3, 3), by the triple product."""
+    """Return the determinants of a stack of 3 x 3 matrices (..., 3, 3), by the triple product."""
     a, b, c = M[..., 0, 0], M[..., 0, 1], M[..., 0, 2]
     d, e, f = M[..., 1, 0], M[..., 1, 1], M[..., 1, 2]
     g, h, i = M[..., 2, 0], M[..., 2, 1], M[..., 2, 2]

@@ -27,7 +27,7 @@ from pydantic import (
     model_validator,
 )
 
-from planner.status import STATUS_DTYPE, SampleStatus, Status  # noqa: F401 - re-exported
+from planner.status import STATUS_DTYPE, SampleStatus, Status
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]

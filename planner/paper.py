@@ -35,5 +35,5 @@ _PAPER_REQUEST = {
 
 
 def paper_request() -> dict:
-    """A fresh copy of the paper's plan request (a JSON-ready dict)."""
+    """Return a fresh copy of the paper's plan request (a JSON-ready dict)."""
     return copy.deepcopy(_PAPER_REQUEST)

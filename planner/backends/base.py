@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 
@@ -155,12 +155,12 @@ class Backend:
 
     @staticmethod
     def tol(options: BackendOptions) -> float:
-        """The requested tolerance, or the default 1e-9."""
+        """Return the requested tolerance, or the default 1e-9."""
         return options.tolerance or DEFAULT_TOL
 
 
 def linear_cost(problem: ForceProblem) -> np.ndarray:
-    """The (N, n) linear cost of the problem (zeros when it has none)."""
+    """Return the (N, n) linear cost of the problem (zeros when it has none)."""
     return np.zeros((problem.size, problem.n)) if problem.q is None else problem.q
 
 
@@ -185,9 +185,11 @@ class Timer:
         self.total = 0.0
         self._t = 0.0
 
-    def __enter__(self) -> Timer:
+    def __enter__(self) -> Self:
+        """Start timing."""
         self._t = time.perf_counter()
         return self
 
     def __exit__(self, *exc: object) -> None:
+        """Add the time since entry to the total."""
         self.total += time.perf_counter() - self._t

@@ -11,16 +11,15 @@ solves for k infeasible samples.
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 
-from typing import Any
-
 from planner.backends import clarabel_, osqp_
 from planner.backends.base import Backend, Capabilities, accuracy_status, linear_cost
 from planner.force_problem import ForceProblem
-from planner.force_solution import ForceSolution
+from planner.force_solution import ForceSolution, status_array
 from planner.models import BackendOptions
 from planner.status import Status
 
@@ -72,7 +71,7 @@ class _Batched(Backend):
                     status[k] = st
 
         run(np.arange(N))
-        return ForceSolution(out, status, iters, times["build"], times["solve"], self.solver,
+        return ForceSolution(out, status_array(status), iters, times["build"], times["solve"], self.solver,
                              self.version())
 
 
@@ -84,7 +83,7 @@ class BatchedOSQP(_Batched):
     capabilities = Capabilities(qp=True, socp=False, batched=True, warm_start=False)
 
     def version(self) -> str:
-        """The OSQP version."""
+        """Return the OSQP version."""
         import osqp
 
         return f"osqp {osqp.__version__}"
@@ -117,7 +116,7 @@ class BatchedClarabel(_Batched):
     capabilities = Capabilities(qp=True, socp=True, batched=True, warm_start=False)
 
     def version(self) -> str:
-        """The Clarabel version."""
+        """Return the Clarabel version."""
         import clarabel
 
         return f"clarabel {clarabel.__version__}"

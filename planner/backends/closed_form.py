@@ -16,9 +16,9 @@ infeasible.
 
 from __future__ import annotations
 
-import numpy as np
-
 from collections.abc import Callable
+
+import numpy as np
 
 from planner.backends.base import Backend, Capabilities, Timer, accuracy_status
 from planner.errors import ProblemError
@@ -38,7 +38,7 @@ class ClosedForm(Backend):
                                 linear_cost=False)
 
     def version(self) -> str:
-        """The numpy version."""
+        """Return the numpy version."""
         return f"numpy {np.__version__}"
 
     def _solve(self, problem: ForceProblem, options: BackendOptions) -> ForceSolution:

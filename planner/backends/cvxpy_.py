@@ -25,7 +25,7 @@ from planner.backends.base import (
     lookup_status,
 )
 from planner.force_problem import ForceProblem
-from planner.force_solution import ForceSolution
+from planner.force_solution import ForceSolution, status_array
 from planner.models import BackendOptions
 from planner.status import Status
 
@@ -133,4 +133,4 @@ class CvxpyBackend(Backend):
                 if st is Status.optimal:
                     st = Status(accuracy_status(problem.sample(i), out[i:i + 1], self.tol(options))[0])
             status.append(st)
-        return ForceSolution(out, status, iters, build, solve, self.solver, self.version())
+        return ForceSolution(out, status_array(status), iters, build, solve, self.solver, self.version())

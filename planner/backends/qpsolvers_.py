@@ -17,12 +17,10 @@ import os
 import sys
 import time
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Mapping
+from typing import Any
 
 import numpy as np
-
-from collections.abc import Callable, Mapping
-from typing import Any
 
 from planner.backends import clarabel_, ecos_, osqp_, scs_
 from planner.backends.base import (
@@ -34,7 +32,7 @@ from planner.backends.base import (
     lookup_status,
 )
 from planner.force_problem import ForceProblem
-from planner.force_solution import ForceSolution
+from planner.force_solution import ForceSolution, status_array
 from planner.models import BackendOptions
 from planner.status import Status
 
@@ -205,7 +203,7 @@ class QpsolversBackend(Backend):
                     v = self._phase_one_violation(problem, i, settings)
                     st = Status.infeasible if (v is not None and v > 1e-7) else Status.failed
             status.append(st)
-        return ForceSolution(out, status, iters, build, solve, self.solver, self.version())
+        return ForceSolution(out, status_array(status), iters, build, solve, self.solver, self.version())
 
 
 _HIGHS_GREETED = False

@@ -35,7 +35,7 @@ SETTINGS = SolverSettings(
 
 
 def status_name(status_val: int) -> str:
-    """The name of an SCS exit flag, from the constants of the ``scs`` module."""
+    """Return the name of an SCS exit flag, from the constants of the ``scs`` module."""
     import scs
 
     names = {getattr(scs, name): name for name in STATUS_MAP}

@@ -90,8 +90,9 @@ def test_a_backend_without_cones_cannot_diagnose():
 
 # ----------------------------------------------------------------------------- bad input
 
-GOOD = dict(points=np.array([[[-0.1, 0.0], [0.1, 0.0]]]), normals=np.array([[[1.0, 0], [-1.0, 0]]]),
-            mu=np.array([0.5, 0.5]), force=np.array([[0.0, 4.2]]), moment=np.zeros((1, 1)))
+GOOD = {"points": np.array([[[-0.1, 0.0], [0.1, 0.0]]]),
+        "normals": np.array([[[1.0, 0], [-1.0, 0]]]), "mu": np.array([0.5, 0.5]),
+        "force": np.array([[0.0, 4.2]]), "moment": np.zeros((1, 1))}
 
 
 @pytest.mark.parametrize(("change", "field"), [

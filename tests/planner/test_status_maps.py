@@ -23,8 +23,16 @@ import scs
 from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL as CvxpyClarabel
 from proxsuite import proxqp
 
-from planner.backends import available_backends, clarabel_, cvxpy_, ecos_, get_backend, osqp_
-from planner.backends import qpsolvers_, scs_
+from planner.backends import (
+    available_backends,
+    clarabel_,
+    cvxpy_,
+    ecos_,
+    get_backend,
+    osqp_,
+    qpsolvers_,
+    scs_,
+)
 from planner.backends.base import SolverSettings
 from planner.errors import SolverError
 from planner.models import BackendOptions

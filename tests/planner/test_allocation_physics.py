@@ -1,0 +1,326 @@
+"""Physics of the allocation modules, each equation checked against an independent computation.
+
+Friction cones (Eqs. (15)-(16)) against the Coulomb inequality itself; the balance rows
+(Eqs. (29)-(30)) against np.cross on random forces; f_cc and the internal force
+(Eqs. (18)-(20)) against their definitions; the closed form (Section 3.1, Eq. (37))
+against the KKT conditions; the 3 x 3 kernels against LAPACK; the resultant
+(Eqs. (29)-(30) and their rates) against finite differences of its own trajectory.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import planner
+from planner.backends import get_backend
+from planner.force_problem import ForceProblem, build_problem, residuals
+from planner.friction_cone import linear_cone_rows, pyramid_conservatism, tangent_basis
+from planner.kernels import cross_matrix, det3, gram, solve3
+from planner.resultant import resultant
+
+RNG = np.random.default_rng(20261214)
+
+
+def _unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+# ----------------------------------------------------------------------------- kernels
+
+
+def test_kernels_match_lapack_and_numpy():
+    M = RNG.normal(size=(50, 3, 3))
+    b = RNG.normal(size=(50, 3))
+    np.testing.assert_allclose(det3(M), np.linalg.det(M), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(solve3(M, b), np.linalg.solve(M, b[..., None])[..., 0],
+                               rtol=1e-9, atol=1e-9)
+    for m, n in ((3, 4), (5, 6), (6, 9)):
+        A = RNG.normal(size=(7, m, n))
+        np.testing.assert_allclose(gram(A), A @ A.transpose(0, 2, 1), rtol=1e-12, atol=1e-12)
+    r, f = RNG.normal(size=(20, 3)), RNG.normal(size=(20, 3))
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", cross_matrix(r), f), np.cross(r, f),
+                               atol=1e-14)
+    r2, f2 = RNG.normal(size=(20, 2)), RNG.normal(size=(20, 2))
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", cross_matrix(r2), f2)[:, 0],
+                               r2[:, 0] * f2[:, 1] - r2[:, 1] * f2[:, 0], atol=1e-14)
+
+
+def test_solve3_of_a_singular_matrix_is_not_finite():
+    M = np.array([[[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 1.0, 1.0]]])
+    assert not np.all(np.isfinite(solve3(M, np.ones((1, 3)))))
+
+
+# ----------------------------------------------------------------------------- friction cone
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_tangent_basis_is_orthonormal_and_normal_to_n(d):
+    n = _unit(RNG.normal(size=(200, d)))
+    n[:3] = np.eye(d)[:3] if d == 3 else np.eye(2)[[0, 1, 0]]  # both branches of the helper
+    T = tangent_basis(n)
+    assert T.shape == (200, d - 1, d)
+    np.testing.assert_allclose(np.einsum("nkd,nd->nk", T, n), 0.0, atol=1e-14)
+    np.testing.assert_allclose(np.einsum("nkd,njd->nkj", T, T),
+                               np.broadcast_to(np.eye(d - 1), (200, d - 1, d - 1)), atol=1e-14)
+    if d == 2:  # right-handed: t = n rotated by +90 deg
+        np.testing.assert_allclose(T[:, 0], np.stack([-n[:, 1], n[:, 0]], axis=1))
+    else:
+        np.testing.assert_allclose(np.cross(T[:, 0], T[:, 1]), n, atol=1e-14)
+
+
+def test_eq15_16_planar_edges_are_exactly_the_coulomb_cone():
+    """R f <= 0 if and only if |f_t| <= mu f . n (which implies f . n >= 0, Eq. (15))."""
+    n = _unit(RNG.normal(size=(4000, 2)))
+    mu = RNG.uniform(0.05, 2.0, size=4000)
+    f = RNG.normal(size=(4000, 2))
+    R, names = linear_cone_rows(n, mu, facets=8)
+    assert names == ["friction edge + (16)", "friction edge - (16)"]
+    inside_rows = np.all(np.einsum("nrd,nd->nr", R, f) <= 0.0, axis=1)
+    fn = np.einsum("nd,nd->n", f, n)
+    ft = np.abs(f[:, 0] * -n[:, 1] + f[:, 1] * n[:, 0])
+    coulomb = ft <= mu * fn
+    margin = np.abs(ft - mu * fn) > 1e-9
+    np.testing.assert_array_equal(inside_rows[margin], coulomb[margin])
+    assert 0.1 < coulomb.mean() < 0.9  # both outcomes exercised
+    # each row is one edge: tight on f = n +- t / mu ... scaled so the edge has f.n = 1
+    t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+    for sign, row in ((+1, 0), (-1, 1)):
+        edge = n + sign * mu[:, None] * t
+        np.testing.assert_allclose(np.einsum("nd,nd->n", R[:, row], edge), 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("k", [4, 6, 8, 13])
+def test_eq16_pyramid_is_inscribed_in_the_cone(k):
+    """Vertices on the cone, facet midpoints inside by exactly the factor cos(pi / k)."""
+    n = _unit(RNG.normal(size=(30, 3)))
+    mu = RNG.uniform(0.2, 1.5, size=30)
+    R, names = linear_cone_rows(n, mu, facets=k)
+    assert len(names) == k and R.shape == (30, k, 3)
+    T = tangent_basis(n)
+    for j in range(k):
+        edge_ang = 2 * np.pi * j / k  # vertex directions sit between facet normals
+        dirs = np.cos(edge_ang) * T[:, 0] + np.sin(edge_ang) * T[:, 1]
+        vertex = n + mu[:, None] * dirs  # on the exact cone, Eq. (16) with equality
+        vals = np.einsum("nrd,nd->nr", R, vertex)
+        assert np.all(vals <= 1e-12)
+        assert np.all(np.abs(vals).min(axis=1) <= 1e-12)  # a vertex touches two facets
+        mid_ang = 2 * np.pi * (j + 0.5) / k
+        dirs = np.cos(mid_ang) * T[:, 0] + np.sin(mid_ang) * T[:, 1]
+        on_facet = n + mu[:, None] * np.cos(np.pi / k) * dirs
+        np.testing.assert_allclose(np.einsum("nd,nd->n", R[:, j], on_facet), 0.0, atol=1e-12)
+    assert pyramid_conservatism(k) == pytest.approx(1 - np.cos(np.pi / k), abs=0)
+
+
+# ----------------------------------------------------------------------------- the builder
+
+
+def _planar(N=6, fcc=None, fmin=0.0, ref=None):
+    ang = RNG.uniform(-0.5, 0.5, size=(N, 2)) + np.array([0.0, np.pi])
+    n = -np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+    pts = -0.11 * n
+    return build_problem(pts, n, np.array([0.7, 0.5]), RNG.normal(size=(N, 2)) * 3,
+                         RNG.normal(size=(N, 1)) * 0.1, ref, fcc, fmin)
+
+
+def test_eq29_30_balance_rows_are_sum_of_forces_and_moments_about_the_reference():
+    N, l = 5, 3
+    pts, nrm = RNG.normal(size=(N, l, 3)), _unit(RNG.normal(size=(N, l, 3)))
+    ref = RNG.normal(size=(N, 3))
+    prob = build_problem(pts, nrm, np.full(l, 0.6), RNG.normal(size=(N, 3)),
+                         RNG.normal(size=(N, 3)), ref)
+    f = RNG.normal(size=(N, l, 3))
+    Ax = np.einsum("nmk,nk->nm", prob.A, f.reshape(N, -1))
+    np.testing.assert_allclose(Ax[:, :3], f.sum(axis=1), atol=1e-12)  # Eq. (29)
+    moment = np.cross(pts - ref[:, None], f).sum(axis=1)  # Eq. (30)
+    np.testing.assert_allclose(Ax[:, 3:], moment, atol=1e-12)
+    assert prob.cone == "soc" and prob.facets is None and prob.C.shape == (N, l, 2, 9)
+
+
+def test_eq15_16_soc_rows_are_the_coulomb_cone_and_the_unilateral_margin():
+    N, l, fmin = 4, 3, 0.7
+    pts, nrm = RNG.normal(size=(N, l, 3)), _unit(RNG.normal(size=(N, l, 3)))
+    mu = RNG.uniform(0.2, 1.0, size=(N, l))
+    prob = build_problem(pts, nrm, mu, np.zeros((N, 3)), np.zeros((N, 3)), min_normal_force=fmin)
+    f = RNG.normal(size=(N, l, 3))
+    x = f.reshape(N, -1)
+    lhs = np.linalg.norm(np.einsum("nqik,nk->nqi", prob.C, x), axis=2)
+    rhs = np.einsum("nqk,nk->nq", prob.c, x)
+    fn = np.einsum("nld,nld->nl", f, nrm)
+    ft = np.linalg.norm(f - fn[..., None] * nrm, axis=-1)
+    np.testing.assert_allclose(lhs, ft, atol=1e-12)
+    np.testing.assert_allclose(rhs, mu * fn, atol=1e-12)
+    Gx = np.einsum("npk,nk->np", prob.G, x) - prob.h  # only the unilateral rows in 3D SOC
+    np.testing.assert_allclose(Gx, fmin - fn, atol=1e-12)
+    assert [lab for lab in prob.row_labels] == [(k, "unilateral (15)") for k in range(l)]
+
+
+def test_eq19_33_34_critical_rows_bound_the_squeeze_from_both_sides():
+    """f_1 . e12 >= f_cc^d and -f_2 . e12 >= f_cc^d, e12 the unit vector from contact 1 to 2."""
+    pts = np.array([[[-0.1, 0.02], [0.1, -0.03]]] * 3)
+    nrm = np.array([[[1.0, 0.1], [-1.0, 0.2]]] * 3)
+    fcc = np.array([1.0, 2.0, 3.0])
+    prob = build_problem(pts, nrm, np.array([0.7, 0.5]), np.zeros((3, 2)), np.zeros((3, 1)),
+                         critical_force=fcc)
+    labels = [lab for lab in prob.row_labels if "critical" in lab[1]]
+    assert labels == [(0, "critical force f1.e12 >= f_cc (33)"),
+                      (1, "critical force -f2.e12 >= f_cc (34)")]
+    e12 = _unit(pts[0, 1] - pts[0, 0])
+    f1, f2 = RNG.normal(size=(3, 2)), RNG.normal(size=(3, 2))
+    Gx = np.einsum("npk,nk->np", prob.G[:, -2:], np.hstack([f1, f2])) - prob.h[:, -2:]
+    np.testing.assert_allclose(Gx[:, 0], fcc - f1 @ e12, atol=1e-12)  # Eq. (33)
+    np.testing.assert_allclose(Gx[:, 1], fcc + f2 @ e12, atol=1e-12)  # Eq. (34), sign of (19)
+
+
+def test_the_planar_unilateral_rows_appear_only_with_a_margin():
+    without, with_margin = _planar(fmin=0.0), _planar(fmin=0.5)
+    assert with_margin.G.shape[1] == without.G.shape[1] + 2
+    assert np.all(with_margin.h[:, -2:] == -0.5)
+
+
+def test_two_spatial_contacts_lose_one_balance_row_and_a_bad_moment_is_inconsistent():
+    """Two points cannot make a moment about the line through them: rank 5, not 6."""
+    pts = np.array([[[-0.1, 0, 0], [0.1, 0, 0]]] * 2)
+    nrm = np.array([[[1.0, 0, 0], [-1.0, 0, 0]]] * 2)
+    moment = np.array([[0.0, 0.0, 0.0], [0.3, 0.0, 0.0]])
+    prob = build_problem(pts, nrm, np.full(2, 0.5), np.array([[0, 0, 2.0]] * 2), moment,
+                         critical_force=np.full(2, 5.0), cone="pyramid")
+    assert prob.A.shape[1] == 5
+    assert prob.infeasible_equalities[0] == 0.0
+    assert prob.infeasible_equalities[1] == pytest.approx(0.3, rel=1e-9)
+    for name in ("closed-form", "qpsolvers:quadprog"):  # n - m = 1: the closed form applies
+        sol = get_backend(name).solve(prob)
+        assert sol.status.tolist() == ["optimal", "infeasible"], name
+        assert np.all(np.isfinite(sol.x[0])) and np.all(np.isnan(sol.x[1]))
+        bal, _ = residuals(prob, np.nan_to_num(sol.x))
+        assert bal[0] <= 1e-9 and bal[1] >= 0.3 - 1e-9
+
+
+def test_residuals_measure_balance_and_the_worst_row():
+    prob = _planar(N=1, fcc=np.array([2.0]))
+    x = get_backend("closed-form").solve(prob).x
+    bal, viol = residuals(prob, x)
+    assert bal[0] <= 1e-12 and viol[0] <= 1e-12
+    e = np.zeros_like(x)
+    e[0, 0] = 0.25  # push f1 off balance by 0.25 N along x
+    bal, viol = residuals(prob, x + e)
+    assert bal[0] == pytest.approx(np.linalg.norm(prob.A[0] @ e[0]), rel=1e-12)
+    assert viol[0] == pytest.approx(max(0.0, (prob.G[0] @ (x + e)[0] - prob.h[0]).max()))
+    assert residuals(prob, x + 100 * e)[1][0] > 1.0  # pulled off the palm: far outside
+
+
+def test_subset_and_sample_keep_every_field():
+    prob = _planar(N=5, fcc=np.arange(1.0, 6.0))
+    prob.infeasible_equalities = np.arange(5.0)
+    prob.degenerate = np.array([True, False, True, False, False])
+    prob.q = RNG.normal(size=(5, prob.n))
+    idx = np.array([3, 0])
+    sub = prob.subset(idx)
+    for name in ("A", "b", "G", "h", "C", "c", "infeasible_equalities", "degenerate", "q"):
+        np.testing.assert_array_equal(getattr(sub, name), getattr(prob, name)[idx])
+    for name in ("row_labels", "soc_labels", "dim", "contacts", "cone", "facets"):
+        assert getattr(sub, name) == getattr(prob, name)
+    one = prob.sample(2)
+    assert one.size == 1 and one.n == prob.n
+    np.testing.assert_array_equal(one.h, prob.h[2:3])
+    assert one.degenerate.tolist() == [True]
+
+
+# ----------------------------------------------------------------------------- closed form
+
+
+def test_closed_form_meets_the_kkt_conditions_of_the_qp():
+    """min 1/2 |f|^2 s.t. A f = b, G f <= h: f = A' y - G' z with z >= 0, z_i (G f - h)_i = 0."""
+    prob = _planar(N=40, fcc=RNG.uniform(0.5, 6.0, size=40))
+    sol = get_backend("closed-form").solve(prob)
+    ok = sol.status == "optimal"
+    assert ok.sum() >= 20
+    for i in np.flatnonzero(ok):
+        f, A, G, h = sol.x[i], prob.A[i], prob.G[i], prob.h[i]
+        active = G @ f - h > -1e-9
+        M = np.hstack([A.T, -G[active].T])
+        mult, *_ = np.linalg.lstsq(M, f, rcond=None)
+        np.testing.assert_allclose(M @ mult, f, atol=1e-8)  # stationarity
+        assert np.all(mult[A.shape[0]:] >= -1e-8)  # dual feasibility
+        assert np.all(G @ f - h <= 1e-9)  # primal feasibility
+
+
+def test_eq37_critical_force_active_when_the_cones_allow():
+    """With wide cones, f_1.e12 = f_cc^d + |c| + c, c = f_m1.e12 (the minimum-norm part)."""
+    prob = build_problem(np.array([[[-0.1, 0.0], [0.1, 0.0]]]), np.array([[[1.0, 0], [-1.0, 0]]]),
+                         np.array([2.0, 2.0]), np.array([[0.6, 4.2]]), np.zeros((1, 1)),
+                         critical_force=np.array([3.0]))
+    f = get_backend("closed-form").solve(prob).x[0].reshape(2, 2)
+    e12 = np.array([1.0, 0.0])
+    c = 0.5 * 0.6  # the minimum-norm split carries half the load on each palm along e12
+    assert f[0] @ e12 == pytest.approx(3.0 + abs(c) + c, abs=1e-12)
+    assert -f[1] @ e12 == pytest.approx(3.0, abs=1e-12)
+    np.testing.assert_allclose(f.sum(axis=0), [0.6, 4.2], atol=1e-12)
+
+
+def test_closed_form_infeasible_interval_and_a_flat_row():
+    """lo > hi is infeasible; so is a row the null direction cannot move (a = 0, c < 0)."""
+    narrow = build_problem(np.array([[[-0.1, 0.0], [0.1, 0.0]]]), np.array([[[1.0, 0], [-1.0, 0]]]),
+                           np.array([0.1, 0.1]), np.array([[0.0, 4.2]]), np.zeros((1, 1)),
+                           critical_force=np.array([1.0]))
+    sol = get_backend("closed-form").solve(narrow)  # mu = 0.1 needs 21 N of squeeze: fine
+    assert sol.status[0] == "optimal"
+    lo, hi = sol.extras["lambda_interval"]
+    assert lo[0] <= hi[0]
+    flat = ForceProblem(narrow.A, narrow.b, np.zeros((1, 1, 4)), np.array([[-1.0]]),
+                        narrow.C, narrow.c, [(0, "impossible")], [], 2, 2, "linear-exact")
+    sol = get_backend("closed-form").solve(flat)
+    assert sol.status[0] == "infeasible" and np.all(np.isnan(sol.x))
+    tight = ForceProblem(narrow.A, narrow.b, np.zeros((1, 1, 4)), np.array([[0.0]]),
+                         narrow.C, narrow.c, [(0, "0 <= 0")], [], 2, 2, "linear-exact")
+    assert get_backend("closed-form").solve(tight).status[0] == "optimal"
+
+
+# ----------------------------------------------------------------------------- Eqs. (18)-(20)
+
+
+def test_eq18_19_20_critical_and_internal_force_of_an_allocation():
+    req = {
+        "contacts": [
+            {"point": [-0.1, -0.02], "normal": [0.98, 0.2], "friction_coefficient": 0.8},
+            {"point": [0.1, -0.02], "normal": [-0.98, 0.2], "friction_coefficient": 0.8},
+        ],
+        "force": [1.5, 4.2], "moment": 0.05, "critical_force": 2.0,
+    }
+    res = planner.allocate(req)
+    f = np.array(res.forces)
+    e12 = np.array([1.0, 0.0])
+    a1, a2 = f[0] @ e12, -f[1] @ e12
+    assert res.critical_force == pytest.approx(min(a1, a2), abs=1e-12)  # Eq. (19)
+    assert res.critical_force == pytest.approx((a1 + a2 - abs(a1 - a2)) / 2, abs=1e-12)  # (20)
+    assert res.critical_force == pytest.approx(2.0, abs=1e-9)  # set-point met, cones allow
+    assert res.internal_force == pytest.approx((f[0] - f[1]) @ e12, abs=1e-12)  # Eq. (18)
+    n = np.array([c["normal"] for c in req["contacts"]])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    np.testing.assert_allclose(res.normal_forces, np.einsum("kd,kd->k", f, n), atol=1e-12)
+    ft = np.abs(f[:, 0] * -n[:, 1] + f[:, 1] * n[:, 0])
+    np.testing.assert_allclose(np.tan(res.friction_angles), ft / np.einsum("kd,kd->k", f, n),
+                               rtol=1e-9)
+    assert res.balance_residual <= 1e-12 and res.cone_violation <= 1e-12
+
+
+# ----------------------------------------------------------------------------- resultant
+
+
+def test_eq29_30_resultant_and_its_rates_agree_with_finite_differences():
+    """f_r = m (r'' - g) - w_f, m_r = I phi'' - w_m along a polynomial motion and wrench."""
+    t = np.linspace(0.0, 1.0, 2001)
+    dt = t[1] - t[0]
+    cp, cw = RNG.normal(size=(3, 7)), RNG.normal(size=(3, 4))
+    pose_d = [np.stack([np.polyval(np.polyder(c, k) if k else c, t) for c in cp], axis=1)
+              for k in range(5)]
+    wrench_d = [np.stack([np.polyval(np.polyder(c, k) if k else c, t) for c in cw], axis=1)
+                for k in range(3)]
+    m, inertia, g = 0.43, 0.0035, np.array([0.3, -9.81])
+    (f, fd, fdd), (mr, mrd, mrdd) = resultant(m, inertia, g, pose_d, wrench_d)
+    np.testing.assert_allclose(f, m * (pose_d[2][:, :2] - g) - wrench_d[0][:, :2], atol=1e-12)
+    np.testing.assert_allclose(mr, inertia * pose_d[2][:, 2] - wrench_d[0][:, 2], atol=1e-12)
+    inner = slice(2, -2)
+    for value, rate in ((f, fd), (fd, fdd), (mr, mrd), (mrd, mrdd)):
+        np.testing.assert_allclose(np.gradient(value, dt, axis=0)[inner], rate[inner],
+                                   rtol=1e-4, atol=1e-4 * np.abs(rate).max())
