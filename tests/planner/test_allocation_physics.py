@@ -324,3 +324,110 @@ def test_eq29_30_resultant_and_its_rates_agree_with_finite_differences():
     for value, rate in ((f, fd), (fd, fdd), (mr, mrd), (mrd, mrdd)):
         np.testing.assert_allclose(np.gradient(value, dt, axis=0)[inner], rate[inner],
                                    rtol=1e-4, atol=1e-4 * np.abs(rate).max())
+
+
+# ----------------------------------------------------------------------------- more closed form
+
+
+def _cradle(tilt, mu, fcc, load=(0.0, 4.2), swap=False):
+    """Two palms on a disc of radius 0.1, normals tilted up by ``tilt``; optionally swapped."""
+    tilt = np.atleast_1d(tilt)
+    n1 = np.stack([np.cos(tilt), np.sin(tilt)], axis=1)
+    n2 = np.stack([-np.cos(tilt), np.sin(tilt)], axis=1)
+    normals = np.stack([n2, n1] if swap else [n1, n2], axis=1)
+    N = len(tilt)
+    return build_problem(-0.1 * normals, normals, np.broadcast_to(mu, (N, 2)),
+                         np.broadcast_to(load, (N, 2)), np.zeros((N, 1)),
+                         critical_force=None if fcc is None else np.full(N, fcc))
+
+
+@pytest.mark.parametrize("swap", [False, True])
+@pytest.mark.parametrize("fcc", [None, 2.0])
+def test_closed_form_feasibility_edge_agrees_with_quadprog(swap, fcc):
+    """Sweep mu through the feasibility threshold of a cradle, both contact orders: the closed
+    form's interval test (lo <= hi) and its forces agree with an active-set QP sample by sample."""
+    tilt = np.full(41, -0.3)  # palms above the equator: friction holds the weight up
+    mu = np.linspace(0.1, 0.8, 41)
+    prob = _cradle(tilt, mu[:, None] * np.ones(2), fcc, load=(0.8, 4.2), swap=swap)
+    cf = get_backend("closed-form").solve(prob)
+    qp = get_backend("qpsolvers:quadprog").solve(prob)
+    np.testing.assert_array_equal(cf.infeasible(), qp.infeasible())
+    assert 3 <= cf.infeasible().sum() <= 38  # the threshold lies inside the sweep
+    ok = ~cf.infeasible()
+    np.testing.assert_allclose(cf.x[ok], qp.x[ok], atol=1e-7)
+    assert set(cf.status[ok]) == {"optimal"}
+
+
+@pytest.mark.parametrize("swap", [False, True])
+def test_closed_form_without_a_set_point_is_the_minimum_norm_split(swap):
+    """No f_cc^d and wide cones: lambda = 0, the forces are A^+ w (KKT with no active row)."""
+    prob = _cradle(np.array([0.3, 0.6]), 20.0, None, load=(0.5, 4.2), swap=swap)
+    sol = get_backend("closed-form").solve(prob)
+    for i in range(2):
+        f_m = np.linalg.pinv(prob.A[i]) @ prob.b[i]
+        np.testing.assert_allclose(sol.x[i], f_m, atol=1e-12)
+        assert np.all(prob.G[i] @ sol.x[i] - prob.h[i] < 0)  # no row active
+
+
+def test_a_flat_infeasible_row_spoils_only_its_own_sample():
+    base = _cradle(np.array([0.3, 0.3]), 1.5, None)
+    G = np.concatenate([base.G, np.zeros((2, 1, 4))], axis=1)
+    h = np.concatenate([base.h, np.array([[-1.0], [0.0]])], axis=1)  # 0 <= -1 for sample 0 only
+    prob = ForceProblem(base.A, base.b, G, h, base.C, base.c, base.row_labels + [(0, "flat")],
+                        [], 2, 2, "linear-exact")
+    sol = get_backend("closed-form").solve(prob)
+    assert sol.status.tolist() == ["infeasible", "optimal"]
+
+
+def test_a_cone_infeasible_sample_next_to_an_inconsistent_one_stays_infeasible():
+    """3D pair (the closed form applies after the moment row about e12 is dropped)."""
+    pts = np.array([[[-0.1, 0, 0], [0.1, 0, 0]]] * 3)
+    nrm = np.array([[[1.0, 0, 0], [-1.0, 0, 0]]] * 2 + [[[1.0, 0, 0], [1.0, 0, 0]]])
+    force = np.array([[0, 0, 2.0]] * 3)  # sample 2: palm 2 faces away, cannot squeeze
+    moment = np.array([[0.0, 0, 0], [0.3, 0, 0], [0.0, 0, 0]])
+    prob = build_problem(pts, nrm, np.full(2, 0.5), force, moment,
+                         critical_force=np.full(3, 5.0), cone="pyramid")
+    sol = get_backend("closed-form").solve(prob)
+    assert sol.status.tolist() == ["optimal", "infeasible", "infeasible"]
+
+
+def test_residuals_measure_the_second_order_cone_violation():
+    pts = np.array([[[-0.1, 0, 0], [0.1, 0, 0], [0, 0.1, 0]]])
+    nrm = -pts / 0.1
+    prob = build_problem(pts, nrm, np.full(3, 0.5), np.zeros((1, 3)), np.zeros((1, 3)))
+    f = np.zeros((1, 3, 3))
+    f[0, 0] = [1.0, 0.0, 2.0]  # f.n = 1, |f_t| = 2: outside mu = 0.5 by 2 - 0.5 = 1.5
+    _, viol = residuals(prob, f.reshape(1, -1))
+    assert viol[0] == pytest.approx(1.5, abs=1e-12)
+
+
+def test_allocation_moment_reference_point_moves_the_moment_not_the_forces():
+    """The same wrench, its moment taken about another point (m' = m - (p - 0) x f_r)."""
+    req = {
+        "contacts": [
+            {"point": [-0.1, 0.0], "normal": [1.0, 0.0], "friction_coefficient": 0.9},
+            {"point": [0.1, 0.0], "normal": [-1.0, 0.0], "friction_coefficient": 0.9},
+        ],
+        "force": [0.4, 3.0], "moment": 0.02, "critical_force": 1.0,
+    }
+    p = np.array([0.05, 0.2])
+    shifted = {**req, "reference_point": p.tolist(),
+               "moment": 0.02 - (p[0] * 3.0 - p[1] * 0.4)}
+    a, b = planner.allocate(req), planner.allocate(shifted)
+    np.testing.assert_allclose(a.forces, b.forces, atol=1e-12)
+
+
+def test_allocation_min_normal_force_binds_on_the_light_palm():
+    req = {
+        "contacts": [
+            {"point": [-0.1, 0.0], "normal": [1.0, 0.0], "friction_coefficient": 5.0},
+            {"point": [0.1, 0.0], "normal": [-1.0, 0.0], "friction_coefficient": 5.0},
+        ],
+        "force": [3.0, 0.0], "moment": 0.0, "min_normal_force": 1.0,
+    }
+    res = planner.allocate(req)
+    assert min(res.normal_forces) == pytest.approx(1.0, abs=1e-9)
+    assert max(res.normal_forces) == pytest.approx(4.0, abs=1e-9)
+    assert planner.allocate({**req, "backend_options": {"cone_facets": 4}},
+                            backend="qpsolvers:quadprog").normal_forces == pytest.approx(
+                                res.normal_forces, abs=1e-9)
