@@ -168,3 +168,29 @@ def test_deepest_error_picks_the_branch_that_got_furthest():
     errs = [{"loc": ("critical_force", "constrained-float"), "msg": "not a number"},
             {"loc": ("critical_force", "list[constrained-float]", 2), "msg": "too big"}]
     assert deepest_error(errs)["msg"] == "too big"
+
+
+def test_balance_and_cone_diagnoses_are_told_apart_in_one_batch():
+    """3D pair: sample 1 asks a moment about e12 (balance), sample 2 has palm 2 facing away."""
+    pts = np.array([[[-0.1, 0, 0], [0.1, 0, 0]]] * 3)
+    nrm = np.array([[[1.0, 0, 0], [-1.0, 0, 0]]] * 2 + [[[1.0, 0, 0], [1.0, 0, 0]]])
+    moment = np.array([[0.0, 0, 0], [0.3, 0, 0], [0.0, 0, 0]])
+    prob = build_problem(pts, nrm, np.full(2, 0.5), np.array([[0, 0, 2.0]] * 3), moment,
+                         critical_force=np.full(3, 5.0))
+    assert diagnose(prob, 0) is None
+    bal = diagnose(prob, 1)
+    assert bal.contact is None and "balance" in bal.constraint
+    assert bal.violation == pytest.approx(0.3, rel=1e-9)
+    cone = diagnose(prob, 2)
+    assert cone.contact in (0, 1) and "balance" not in cone.constraint and cone.violation > 1.0
+
+
+def test_a_degenerate_sample_is_diagnosed_without_a_violation_amount():
+    """Coincident contacts next to a proper grasp (rank is judged across the batch)."""
+    pts = np.array([[[0.0, -0.11], [1e-12, -0.11]], [[-0.11, 0.0], [0.11, 0.0]]])
+    nrm = np.array([[[0.0, 1.0], [0.0, 1.0]], [[1.0, 0.0], [-1.0, 0.0]]])
+    prob = build_problem(pts, nrm, np.full(2, 0.5), np.array([[0.0, 4.2]] * 2),
+                         np.array([[0.05], [0.0]]))
+    assert prob.degenerate is not None and prob.degenerate[0]
+    d = diagnose(prob, 0)
+    assert d.contact is None and d.violation == 0.0 and "degenerate" in d.message
