@@ -220,6 +220,10 @@ def test_subset_and_sample_keep_every_field():
         np.testing.assert_array_equal(getattr(sub, name), getattr(prob, name)[idx])
     for name in ("row_labels", "soc_labels", "dim", "contacts", "cone", "facets"):
         assert getattr(sub, name) == getattr(prob, name)
+    pyramid = build_problem(RNG.normal(size=(3, 3, 3)), _unit(RNG.normal(size=(3, 3, 3))),
+                            np.full(3, 0.5), np.zeros((3, 3)), np.zeros((3, 3)), cone="pyramid",
+                            facets=6)
+    assert pyramid.subset(np.array([1])).facets == 6 and pyramid.sample(2).cone == "pyramid"
     one = prob.sample(2)
     assert one.size == 1 and one.n == prob.n
     np.testing.assert_array_equal(one.h, prob.h[2:3])
