@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from planner import grasp
 from planner.backends import get_backend
 from planner.backends.base import Backend
 from planner.diagnosis import diagnose
@@ -99,16 +100,14 @@ def allocation_result(req: AllocationRequest, problem: ForceProblem, sol: ForceS
     nrm = np.asarray([c.normal for c in req.contacts], dtype=float)
     nrm = nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
     fn = np.einsum("kd,kd->k", forces, nrm)
-    ft = np.linalg.norm(forces - fn[:, None] * nrm, axis=1)
-    angles = np.arctan2(ft, fn)
+    angles = grasp.cone_angles(forces, nrm)  # Eq. (16)
     bal, viol = residuals(problem, forces.reshape(1, -1)) if found else (np.zeros(1), np.zeros(1))
     fcc = internal = None
     if l == 2 and found:
         pts = np.asarray([c.point for c in req.contacts], dtype=float)
-        e12 = (pts[1] - pts[0]) / np.linalg.norm(pts[1] - pts[0])
-        a1, a2 = forces[0] @ e12, -forces[1] @ e12
-        fcc = float(min(a1, a2))  # Eq. (19)
-        internal = float((forces[0] - forces[1]) @ e12)  # Eq. (18)
+        e = grasp.e12(pts[0], pts[1])
+        fcc = float(grasp.critical_force(forces[0], forces[1], e))  # Eq. (19)
+        internal = float(grasp.interaction_force(forces[0], forces[1], e))  # Eq. (18)
     diagnosis = None
     if not found or status.is_infeasible:
         diagnosis = diagnose(problem, 0)

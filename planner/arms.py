@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 
@@ -71,15 +72,15 @@ class ArmParams:
         return 1.0 / np.abs(np.asarray(self.torque_constant))
 
     def vector(self) -> list[float]:
-        """The 14 numbers the symbolic models take: base, l, m, c, I."""
+        """Return the 14 numbers the symbolic models take: base, l, m, c, I."""
         return [*self.base, *self.lengths, *self.masses, *self.com, *self.inertia]
 
     def as_dict(self) -> dict:
-        """base, l, m, c, I: the form the kinematic functions below read."""
+        """Return base, l, m, c, I: the form the kinematic functions below read."""
         return {"base": self.base, "l": self.lengths, "m": self.masses, "c": self.com, "I": self.inertia}
 
     def scaled(self, mass=1.0, com=1.0, inertia=1.0) -> ArmParams:
-        """A copy with masses, centre-of-mass distances and inertias scaled per link."""
+        """Return a copy with masses, centre-of-mass distances and inertias scaled per link."""
         def s(v, k):
             return tuple(float(x) * float(kk) for x, kk in zip(v, np.broadcast_to(k, 3)))
         return replace(self, masses=s(self.masses, mass), com=s(self.com, com),
@@ -212,8 +213,8 @@ def inverse_dynamics(theta, theta_dot, theta_ddot, arm, gravity, force=(0.0, 0.0
         acc_joint = _add(acc_joint, radial, arm["l"][j])
     F_next = force
     Q_next = pts[3] if point is None else point
-    tau_next = 0.0
-    tau = [None, None, None]
+    tau_next: Any = 0.0  # a float, an array or a CasADi expression (xp)
+    tau: list[Any] = [None, None, None]
     for j in (2, 1, 0):
         m = arm["m"][j]
         F = (m * (acc_com[j][0] - gravity[0]) + F_next[0],

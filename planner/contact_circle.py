@@ -30,7 +30,7 @@ class ContactPlan:
 
 
 def singular_resultant(f_r: np.ndarray, f_cc: np.ndarray) -> np.ndarray:
-    """Samples where the rule "e12 perpendicular to f_r" (Figure 6) breaks down.
+    """Flag the samples where the rule "e12 perpendicular to f_r" (Figure 6) breaks down.
 
     Where f_r vanishes (|f_r| < 1e-9 (1 N + f_cc^d)) or turns by more than 45 degrees
     between neighbouring samples (it passes through zero, e.g. weightless oscillation),

@@ -151,7 +151,7 @@ def _solve_exact(shape, z0, fr, mr, fc, po):
 
 
 def forces_at_contacts(shape, phi1, phi2, f_r, m_r, f_cc, phi_o, critical: int = 0):
-    """The unique forces at given contacts: balance (29)-(30) and f_crit . e12 = f_cc.
+    """Solve for the unique forces at given contacts: balance (29)-(30) and f_crit . e12 = f_cc.
 
     Returns f1, f2 (N, 2), e12 (N, 2). ``critical`` 0 imposes f_1.e12 = f_cc, 1
     imposes -f_2.e12 = f_cc.
@@ -308,7 +308,7 @@ def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, t=None) -> Contact
         crit[missing[got]] = cr[rows[got]]
         exact[missing[got]] = True
         missing = np.flatnonzero(~exact)
-    for i in missing:  # bounded minimax around the moment-free plan
+    for i in missing.tolist():  # bounded minimax around the moment-free plan
         p = minimax_contacts(shape, z0[i, :2], fr[i], mr[i], fc[i], po[i])
         z[i, :2] = p if p is not None else z0[i, :2]
     z[missing, 2:] = np.nan

@@ -28,7 +28,7 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def e12(p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
-    """Unit vector from contact point P_1 to P_2 [-], shape (..., 2)."""
+    """Return the unit vector e12 from contact point P_1 to P_2 [-], shape (..., 2)."""
     d = np.asarray(p2, dtype=float) - np.asarray(p1, dtype=float)
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
@@ -61,6 +61,17 @@ def friction_angles(f: np.ndarray, n: np.ndarray) -> np.ndarray:
     Eq. (16) (Coulomb) holds while its magnitude is at most atan(mu).
     """
     return np.arctan2(_cross(n, f), _dot(n, f))
+
+
+def cone_angles(f: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Unsigned angle between a force f and its unit inward normal n, in 2D or 3D [rad].
+
+    ``atan2(|f_t|, f.n)`` with f_t the tangential part: Eq. (16) holds while it is at
+    most atan(mu); in the plane it is ``|friction_angles(f, n)|``.
+    """
+    f, n = np.asarray(f, dtype=float), np.asarray(n, dtype=float)
+    fn = _dot(f, n)
+    return np.arctan2(np.linalg.norm(f - fn[..., None] * n, axis=-1), fn)  # Eq. (16)
 
 
 def force_closure(e: np.ndarray, n1: np.ndarray, n2: np.ndarray, mu: float) -> np.ndarray:

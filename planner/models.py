@@ -272,9 +272,9 @@ def _arm_defaults(k: int) -> dict:
     from planner.arms import DEFAULT_ELBOWS, robot1, robot2
 
     a = (robot1, robot2)[k]()
-    return dict(base=list(a.base), lengths=a.lengths, masses=a.masses, com=a.com,
-                inertia=a.inertia, torque_constant=a.torque_constant,
-                friction_constant=a.friction_constant, elbow=DEFAULT_ELBOWS[k])
+    return {"base": list(a.base), "lengths": a.lengths, "masses": a.masses, "com": a.com,
+            "inertia": a.inertia, "torque_constant": a.torque_constant,
+            "friction_constant": a.friction_constant, "elbow": DEFAULT_ELBOWS[k]}
 
 
 class ArmModel(_Model):

@@ -24,6 +24,7 @@ which touches the object by construction), joint and torque limits.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,7 +41,7 @@ BOUNDARY_POINTS = 256  # boundary samples for the clearance of a non-circular ob
 
 
 def _cols(v, n: int) -> np.ndarray:
-    """A tuple of per-sample components (arrays or numbers) as an (n, len(v)) array."""
+    """Stack a tuple of per-sample components (arrays or numbers) as an (n, len(v)) array."""
     return np.stack([np.broadcast_to(np.asarray(c, dtype=float), (n,)) for c in v], axis=-1)
 
 
@@ -212,7 +213,7 @@ def arm_checks(motions, robots, t):
     status = np.full(n, "", dtype="<U16")
     found = []
     for k, (m, arm) in enumerate(zip(motions, (robots.arm1, robots.arm2))):
-        checks = [("unreachable", -m.reach_margin, "reach",
+        checks: list[tuple[str, np.ndarray, str, Callable[..., str]]] = [("unreachable", -m.reach_margin, "reach",
                    lambda i, v, k=k: f"arm {k + 1} out of reach at t = {t[i]:.4g} s (sample {i}): "
                                      f"its wrist is {v:.4g} m beyond the reachable annulus")]
         checks.append(("collision", -m.link_clearance, "link clearance",

@@ -22,8 +22,7 @@ from fastapi import FastAPI
 
 from service import errors
 from service.body_limit import BodyLimitMiddleware
-from service.routes import allocations, backends, comparisons, health, plans
-from service.routes import viewer
+from service.routes import allocations, backends, comparisons, health, plans, viewer
 from service.settings import Settings
 
 DESCRIPTION = """\

@@ -35,18 +35,23 @@ ASSETS = {"viewer.js": "text/javascript; charset=utf-8", "viewer.css": "text/css
                **responses(500)},
 )
 async def viewer() -> HTMLResponse:
-    """Open in a browser. Drop a plan JSON (``rolling-contacts plan -o``) or a plan request
-    on the page to play it instead of the paper's scenario."""
+    """Serve the plan viewer page.
+
+    Open it in a browser; drop a plan JSON (``rolling-contacts plan -o``) or a plan
+    request on the page to play it instead of the paper's scenario.
+    """
     return HTMLResponse((STATIC / "index.html").read_text(encoding="utf-8"))
 
 
 @router.get("/viewer/paper-request.json", include_in_schema=False)
 async def viewer_paper_request() -> JSONResponse:
+    """Serve the paper's plan request, which the page plans on load."""
     return JSONResponse(paper_request())
 
 
 @router.get("/viewer/{name}", include_in_schema=False)
 async def viewer_asset(name: str) -> FileResponse:
+    """Serve one of the page's own scripts or style sheets (no CDN)."""
     if name not in ASSETS:
         raise ServiceError(404, "not_found", f"no viewer asset {name!r}")
     return FileResponse(STATIC / name, media_type=ASSETS[name])
