@@ -58,11 +58,12 @@ def _summary(plan) -> str:
 
 def cmd_plan(args) -> int:
     import planner
-    from planner.models import dump_plan_json
 
     plan = planner.plan(_load(args.request), backend=args.backend)
     if args.output:
-        Path(args.output).write_bytes(dump_plan_json(plan))
+        from planner.encoding import encode_plan, format_from_path
+
+        Path(args.output).write_bytes(encode_plan(plan, format_from_path(args.output)))
         print(f"plan written to {args.output}")
     print(_summary(plan))
     return 0 if not plan.status.is_infeasible else 3
@@ -112,7 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="plan palm orientations and contact forces")
     p.add_argument("request", help="plan request JSON (examples/paper.json), or - for stdin")
     p.add_argument("--backend", help="force-allocation backend (default: the request's)")
-    p.add_argument("-o", "--output", help="write the plan JSON here")
+    p.add_argument("-o", "--output", help="write the plan here: .json, .npz (numpy) or .arrow (Arrow IPC stream), by suffix")
     p.set_defaults(func=cmd_plan)
     c = sub.add_parser("compare", help="compare force-allocation backends on one request")
     c.add_argument("request", help="plan or allocation request JSON")
