@@ -75,26 +75,68 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0 if not plan.status.is_infeasible else 3
 
 
+# what each family's "build" and "solve" columns hold (printed under the table)
+TIMING_NOTES = """\
+times: wall clock per backend; total = build + solve + other.
+  shared   the contact plan and the ForceProblem, built once before any backend (no row has it)
+  build    closed-form: the shape check only (nothing to build); cvxpy: the parameterised
+           problem and its first solve (canonicalisation); qpsolvers: per sample, what qpsolvers
+           reports as build time (conversion to the solver's form, its setup); batched: the
+           sparse block problem and the solver's setup
+  solve    time inside the solver calls (cvxpy: each prob.solve after the first, parameter
+           update included; qpsolvers: the solver's own solve time as qpsolvers reports it)
+  other    the rest of the backend's wall time: the per-sample Python loop, status and
+           accuracy checks, infeasibility certificates (phase one)"""
+
+
+def _ms(seconds: float) -> str:
+    """Milliseconds to three significant figures: a short time is never shown as 0.00."""
+    return f"{seconds * 1e3:.3g}"
+
+
 def cmd_compare(args: argparse.Namespace) -> int:
-    """Run a request on several backends and print the comparison (table or JSON)."""
-    import planner
+    """Run a request on several backends and print the comparison (table or JSON).
+
+    A progress bar on stderr (tqdm) names the backend being run; the table shows
+    each backend's build, solve, other and total wall time (see ``TIMING_NOTES``).
+    """
+    from tqdm import tqdm  # type: ignore[import-untyped]
+
+    from planner.comparison import SHARED_STAGE, compare
 
     names = [b.strip() for b in args.backends.split(",")] if args.backends else None
-    report = planner.compare(_load(args.request), backends=names, reference=args.reference)
+    wall: dict[str, float] = {}
+    with tqdm(total=None, unit="stage", file=sys.stderr, leave=False,
+              disable=args.no_progress) as bar:
+        def progress(stage: str, index: int, total: int, seconds: float | None) -> None:
+            bar.total = total
+            if seconds is None:
+                bar.set_description_str(stage)
+                bar.refresh()
+            else:
+                wall[stage] = seconds
+                bar.update(1)
+
+        report = compare(_load(args.request), backends=names, reference=args.reference,
+                         progress=progress)
     if args.json:
         print(report.model_dump_json(indent=2))
         return 0
     print(f"reference: {report.reference}")
-    head = f"{'backend':22s} {'status':12s} {'build ms':>9s} {'solve ms':>10s} {'iters':>8s} " \
-           f"{'max dev N':>10s} {'balance':>9s} {'cone viol':>9s}"
+    print(f"shared: {SHARED_STAGE} in {_ms(wall.get(SHARED_STAGE, 0.0))} ms")
+    head = f"{'backend':22s} {'status':12s} {'build ms':>9s} {'solve ms':>9s} {'other ms':>9s} " \
+           f"{'total ms':>9s} {'iters':>8s} {'max dev N':>10s} {'balance':>9s} {'cone viol':>9s}"
     print(head)
     print("-" * len(head))
     for b in report.backends:
         dev = "-" if b.max_force_deviation_n is None else f"{b.max_force_deviation_n:.2e}"
-        print(f"{b.name:22s} {b.status.value:12s} {b.build_time_s * 1e3:9.2f} "
-              f"{b.solve_time_s * 1e3:10.2f} {b.iterations:8d} {dev:>10s} "
-              f"{b.max_balance_residual:9.1e} {b.max_cone_violation:9.1e}"
+        total = wall.get(b.name, b.build_time_s + b.solve_time_s)
+        other = max(total - b.build_time_s - b.solve_time_s, 0.0)
+        print(f"{b.name:22s} {b.status.value:12s} {_ms(b.build_time_s):>9s} "
+              f"{_ms(b.solve_time_s):>9s} {_ms(other):>9s} {_ms(total):>9s} {b.iterations:8d} "
+              f"{dev:>10s} {b.max_balance_residual:9.1e} {b.max_cone_violation:9.1e}"
               + (f"  ({b.error})" if b.error else ""))
+    print(TIMING_NOTES)
     return 0
 
 
@@ -111,8 +153,15 @@ def cmd_backends(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Return the parser with ``plan``, ``compare``, ``backends`` and the plugged-in commands."""
+PLANNER_COMMANDS = ("plan", "compare", "backends")
+
+
+def build_parser(plugins: bool = True) -> argparse.ArgumentParser:
+    """Return the parser with ``plan``, ``compare``, ``backends`` and the plugged-in commands.
+
+    ``plugins=False`` leaves the plugged-in commands out, so that running a planner
+    command imports neither the service nor the controller (nor CasADi).
+    """
     parser = argparse.ArgumentParser(
         prog="rolling-contacts",
         description="Plan and control rolling contacts in two-arm manipulation "
@@ -129,10 +178,11 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--backends", help="comma-separated names (default: all installed)")
     c.add_argument("--reference", help="backend to measure against (default: closed-form)")
     c.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    c.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     c.set_defaults(func=cmd_compare)
     b = sub.add_parser("backends", help="list the installed backends and what they solve")
     b.set_defaults(func=cmd_backends)
-    for ep in entry_points(group="rolling_contacts.commands"):
+    for ep in entry_points(group="rolling_contacts.commands") if plugins else ():
         try:
             ep.load()(sub)
         except ImportError as exc:  # a package whose dependencies are missing
@@ -142,7 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; planner errors print one line and exit 2."""
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(plugins=not (argv and argv[0] in PLANNER_COMMANDS))
     args = parser.parse_args(argv)
     try:
         return args.func(args)

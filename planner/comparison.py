@@ -10,7 +10,9 @@ conservatism.
 
 from __future__ import annotations
 
-from typing import Any, cast
+import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -29,9 +31,14 @@ from planner.models import (
 )
 from planner.status import Status
 
+# progress(stage, index, total, seconds): called with seconds=None when a stage starts and
+# with its wall time [s] when it ends; stage 0 is the shared contact plan and ForceProblem
+Progress = Callable[[str, int, int, float | None], None]
+SHARED_STAGE = "contact plan + ForceProblem"
 
-def compare(request: Any, *, backends: list[str] | None = None, reference: str | None = None
-            ) -> ComparisonReport:
+
+def compare(request: Any, *, backends: list[str] | None = None, reference: str | None = None,
+            progress: Progress | None = None) -> ComparisonReport:
     """Run a plan or allocation request on several backends.
 
     Parameters
@@ -45,6 +52,11 @@ def compare(request: Any, *, backends: list[str] | None = None, reference: str |
         Backend the others are measured against (default ``closed-form`` for planar
         two-contact problems, ``cvxpy:CLARABEL`` otherwise). If it fails, its row says
         why and no deviations are reported.
+    progress : callable, optional
+        ``progress(stage, index, total, seconds)``, called as each stage starts
+        (``seconds=None``) and ends (its wall time [s]): stage 0 builds the shared
+        problem (for a plan request, the contact plan and the ForceProblem, which no
+        backend row includes), then one stage per backend.
     """
     if isinstance(request, dict) and ("plan" in request or "allocation" in request):
         request = as_request(ComparisonRequest, request)
@@ -66,17 +78,24 @@ def compare(request: Any, *, backends: list[str] | None = None, reference: str |
     for name in names:
         get_backend(name)  # raises SolverNotFound naming the installed ones
 
+    def report(stage: str, index: int, seconds: float | None) -> None:
+        if progress is not None:  # the total counts the reference once it is known
+            progress(stage, index, len(set(names) | {reference} - {None}) + 1, seconds)
+
+    report(SHARED_STAGE, 0, None)
+    t_shared = time.perf_counter()
     if isinstance(inner, PlanRequest):
         from planner.planning import prepare
 
         options = inner.backend_options
         ctx = prepare(inner)
-        problems: dict[str, ForceProblem] = {"exact": cast(ForceProblem, ctx.problem)}
+        problems: dict[str, ForceProblem] = {"exact": ctx.problem}
         planar = True
     else:
         options = inner.backend_options
         planar = len(inner.force) == 2 and len(inner.contacts) == 2
         problems = {}
+    report(SHARED_STAGE, 0, time.perf_counter() - t_shared)
     if reference is None:
         reference = "closed-form" if planar else "cvxpy:CLARABEL"
     get_backend(reference)
@@ -91,17 +110,21 @@ def compare(request: Any, *, backends: list[str] | None = None, reference: str |
 
     rows = []
     ref_sol: ForceSolution | None = None
-    for name in [reference] + [n for n in names if n != reference]:
+    for index, name in enumerate([reference] + [n for n in names if n != reference], start=1):
         be = get_backend(name)
+        report(name, index, None)
+        t_backend = time.perf_counter()
         try:  # the reference too: a backend that fails is a row saying so, never a crash
             prob = problem_for(be)
             sol = be.solve(prob, options)
         except PlannerError as exc:
+            report(name, index, time.perf_counter() - t_backend)
             rows.append(BackendComparison(
                 name=name, status=Status.failed, build_time_s=0.0, solve_time_s=0.0,
                 iterations=0, max_balance_residual=0.0, max_cone_violation=0.0, error=str(exc),
             ))
             continue
+        report(name, index, time.perf_counter() - t_backend)
         if name == reference:
             ref_sol = sol
         found = np.all(np.isfinite(sol.x), axis=1)

@@ -12,7 +12,6 @@ bounded box is used and the sample is flagged ``no_exact_solution``. See
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import minimize
 
 from planner.contact_circle import ContactPlan, _branch, circle_closed_form
 from planner.grasp import e12, friction_angles
@@ -239,6 +238,8 @@ def minimax_contacts(shape, z0, f_r, m_r, f_cc, phi_o, box=MINIMAX_BOX, levels=8
             a2 = friction_angles(f2, unit(p[1:2]))[0]
             other = (-f2 @ e[0])[0] if critical == 0 else (f1 @ e[0])[0]
             return np.array([p[2] - a1, p[2] + a1, p[2] - a2, p[2] + a2, other - f_cc])
+
+        from scipy.optimize import minimize  # the minimax fallback only: kept off the import path
 
         try:
             sol = minimize(lambda p: p[2], np.r_[best, best_val],

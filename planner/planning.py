@@ -12,7 +12,8 @@ Per sample (Section 4 of Paljug, Yun, Kumar 1992):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -21,8 +22,11 @@ from planner.allocation import build_problem, diagnose, residuals
 from planner.backends import get_backend
 from planner.contact_location import contact_geometry, plan_contacts
 from planner.errors import SolverError
+from planner.force_problem import ForceProblem
+from planner.force_solution import ForceSolution
 from planner.grasp import resultant
 from planner.models import (
+    BackendOptions,
     Diagnosis,
     Plan,
     PlanRequest,
@@ -33,7 +37,7 @@ from planner.models import (
     as_request,
 )
 from planner.reach import arm_checks, arm_motion
-from planner.shapes import shape_from_model
+from planner.shapes import Circle, shape_from_model
 from planner.trajectory import per_sample, pose_samples
 
 FCC_TOL = 1e-6  # [N] f_cc above f_cc^d by more than this is reported as raised
@@ -55,8 +59,75 @@ def plan(request, *, backend: str | None = None) -> Plan:
     req: PlanRequest = as_request(PlanRequest, request)
     be = get_backend(backend or req.backend)
     ctx = prepare(req)
-    sol = be.solve(ctx.problem, req.backend_options)  # Eqs. (15)-(20)
+    sol = None
+    if be.name == "closed-form" and _plain(req.backend_options):
+        sol = circle_allocation(ctx, be.tol(req.backend_options), be.version())
+    if sol is None:
+        sol = be.solve(ctx.problem, req.backend_options)  # Eqs. (15)-(20)
     return assemble(ctx, sol, be.name)
+
+
+# options that do not change the closed-form answer; any other one set (an objective, say)
+# sends the plan through the general allocation
+_NEUTRAL_OPTIONS = {"tolerance", "time_limit_s", "max_iterations", "cone_facets", "warm_start"}
+
+
+def _plain(options: BackendOptions) -> bool:
+    """Whether ``options`` leave the minimum-norm allocation of Section 3.1 unchanged."""
+    other = set(type(options).model_fields) - _NEUTRAL_OPTIONS
+    default = type(options)()
+    return all(getattr(options, k) == getattr(default, k) for k in other)
+
+
+def circle_allocation(ctx: PlanContext, tol: float, version: str) -> ForceSolution | None:
+    """The closed-form allocation read off the circle's contact plan, or None if it does not apply.
+
+    On a circle whose contact plan is exact everywhere (Figure 6: equal load sharing,
+    e_12 perpendicular to f_r, m_r = 0), the contacts are antipodal and e_12 is
+    perpendicular to f_r, so the minimum-norm balanced forces are f_r / 2 each
+    (Eqs. (29)-(30)), their squeeze component is zero, and Eq. (37) sets the squeeze
+    to f_cc^d: f_i = f_r / 2 +- f_cc^d u, which is f_i = F_i n_i with the contact
+    plan's F_i and normals. That is the ``closed-form`` backend's answer on
+    :attr:`PlanContext.problem`, without building or solving it (equal to 1e-12,
+    ``tests/planner/test_fast_path.py``). Statuses follow the backend's rule
+    (:func:`planner.backends.base.accuracy_status`) on the residuals of Eqs. (29)-(30)
+    and of the cone and critical-force rows, Eqs. (16), (33)-(34), computed directly.
+
+    Returns None where the general allocation is needed: another shape, or a sample
+    where Eqs. (31)-(34) have no root.
+    """
+    cp = ctx.contacts
+    if not isinstance(ctx.shape, Circle) or not np.all(cp.exact):
+        return None
+    t0 = time.perf_counter()
+    F1, F2 = cp.force1, cp.force2
+    f1, f2 = F1[:, None] * ctx.n1, F2[:, None] * ctx.n2  # f_i = F_i n_i
+    if not (np.all(np.isfinite(f1)) and np.all(np.isfinite(f2))):
+        return None
+    centre = ctx.pose[0][:, :2]
+    f_r, m_r, fcc_d = ctx.f_r[0], ctx.m_r[0], ctx.f_cc[0]
+    r1, r2 = ctx.p1 - centre, ctx.p2 - centre
+    moment = r1[:, 0] * f1[:, 1] - r1[:, 1] * f1[:, 0] + r2[:, 0] * f2[:, 1] - r2[:, 1] * f2[:, 0]
+    fx, fy = f1[:, 0] + f2[:, 0] - f_r[:, 0], f1[:, 1] + f2[:, 1] - f_r[:, 1]
+    bal = np.sqrt(fx * fx + fy * fy + (moment - m_r) ** 2)  # Eqs. (29)-(30)
+    mu = ctx.req.friction_coefficient
+    d = ctx.p2 - ctx.p1
+    dist = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
+    if not np.all(dist > 1e-12):  # coincident contacts: the general builder says why
+        return None
+    e = d / dist[:, None]
+    rows = [fcc_d - (f1[:, 0] * e[:, 0] + f1[:, 1] * e[:, 1]),  # Eq. (33)
+            fcc_d + (f2[:, 0] * e[:, 0] + f2[:, 1] * e[:, 1])]  # Eq. (34)
+    for f, n in ((f1, ctx.n1), (f2, ctx.n2)):  # Eq. (16), both edges
+        tang = np.abs(f[:, 1] * n[:, 0] - f[:, 0] * n[:, 1])
+        rows.append(tang - mu * (f[:, 0] * n[:, 0] + f[:, 1] * n[:, 1]))
+    viol = np.maximum(np.maximum.reduce(rows), 0.0)
+    scale = 1.0 + np.maximum(np.abs(f_r).max(axis=1), np.abs(m_r)) + np.abs(fcc_d)
+    ok = (bal <= 1e3 * tol * scale) & (viol <= 1e3 * tol * scale)
+    status = np.where(ok, Status.optimal.value, Status.inaccurate.value)
+    x = np.concatenate([f1, f2], axis=1)
+    return ForceSolution(x, status, np.zeros(len(x), dtype=int), 0.0, time.perf_counter() - t0,
+                         "numpy", version, {"residuals": (bal, viol), "path": "circle"})
 
 
 @dataclass
@@ -74,16 +145,28 @@ class PlanContext:
     p2: np.ndarray
     n1: np.ndarray
     n2: np.ndarray
-    problem: object  # ForceProblem
     wrench: np.ndarray | None = None  # (N, 3) external wrench [N, N, N m]
     shape: object = None  # SupportShape
+    _problem: ForceProblem | None = field(default=None, repr=False)
+
+    @property
+    def problem(self) -> ForceProblem:
+        """The general allocation problem at the planned contacts, built on first use."""
+        if self._problem is None:
+            self._problem = build_problem(
+                np.stack([self.p1, self.p2], axis=1), np.stack([self.n1, self.n2], axis=1),
+                np.array([self.req.friction_coefficient] * 2), self.f_r[0],
+                self.m_r[0][:, None], reference=self.pose[0][:, :2],
+                critical_force=self.f_cc[0], cone="exact",
+                facets=self.req.backend_options.cone_facets,
+            )
+        return self._problem
 
 
 def prepare(req: PlanRequest) -> PlanContext:
     """Steps 1-3: resultant, contact locations, and the allocation problem at the contacts."""
     shape = shape_from_model(req.object.shape)
     mass, inertia = req.object.mass, req.object.inertia_value()
-    mu = req.friction_coefficient
 
     samples = pose_samples(req.trajectory)
     t, pose = samples.t, samples.d
@@ -98,18 +181,13 @@ def prepare(req: PlanRequest) -> PlanContext:
     n1, rho1, *_ = contact_geometry(shape, cp.phi1, phi_o[0])
     n2, rho2, *_ = contact_geometry(shape, cp.phi2, phi_o[0])
     p1, p2 = centre + rho1, centre + rho2
-    problem = build_problem(
-        np.stack([p1, p2], axis=1), np.stack([n1, n2], axis=1), np.array([mu, mu]),
-        f_r[0], m_r[0][:, None], reference=centre, critical_force=f_cc[0],
-        cone="exact", facets=req.backend_options.cone_facets,
-    )
-    return PlanContext(req, t, pose, f_r, m_r, f_cc, cp, p1, p2, n1, n2, problem, wrench[0], shape)
+    return PlanContext(req, t, pose, f_r, m_r, f_cc, cp, p1, p2, n1, n2, wrench[0], shape)
 
 
 def assemble(ctx: PlanContext, sol, name: str) -> Plan:
     """Step 4: forces, f_cc (Eq. (19)), friction angles, force closure (Eq. (17)), statuses."""
     t, pose, f_r, m_r, f_cc, cp = ctx.t, ctx.pose, ctx.f_r, ctx.m_r, ctx.f_cc, ctx.contacts
-    p1, p2, n1, n2, problem = ctx.p1, ctx.p2, ctx.n1, ctx.n2, ctx.problem
+    p1, p2, n1, n2 = ctx.p1, ctx.p2, ctx.n1, ctx.n2
     mu = ctx.req.friction_coefficient
     x = sol.x
     found = np.all(np.isfinite(x), axis=1)
@@ -155,7 +233,7 @@ def assemble(ctx: PlanContext, sol, name: str) -> Plan:
     diagnosis = None
     bad = np.flatnonzero(infeasible)
     if len(bad):
-        diagnosis = diagnose(problem, bad[0])
+        diagnosis = diagnose(ctx.problem, bad[0])
         if diagnosis is not None:
             diagnosis = diagnosis.model_copy(update={
                 "sample": int(bad[0]), "t": float(t[bad[0]]),
@@ -170,7 +248,7 @@ def assemble(ctx: PlanContext, sol, name: str) -> Plan:
                               message=f"{n_arm} of {len(t)} samples not realisable by the "
                                       f"arms, first: {message}")
     cached = sol.extras.get("residuals")
-    bal, viol = cached if cached is not None and found.all() else residuals(problem, xs)
+    bal, viol = cached if cached is not None and found.all() else residuals(ctx.problem, xs)
     ok = found
     counts = {s.value: int(c) for s in Status if (c := np.count_nonzero(sol.status == s.value))}
     plan_status = Status.worst(list(counts) + [Status(a) for a in set(arm_status.tolist()) - {""}])

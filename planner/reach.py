@@ -35,6 +35,7 @@ from planner.arms import (
     palm_acceleration_bias,
     palm_jacobian_columns,
 )
+from planner.kernels import det3, solve3
 from planner.shapes import Circle, SupportShape
 
 BOUNDARY_POINTS = 256  # boundary samples for the clearance of a non-circular object
@@ -179,11 +180,11 @@ def arm_motion(shape: SupportShape, arm, elbow: int, gravity, pose, phi, force) 
                  axis=-1)  # (N, 3, 3)
     # det J = l1 l2 sin(theta_2): singular only with the elbow straight (edge of reach),
     # where the least-squares rates are taken
-    singular = np.abs(np.linalg.det(J)) < 1e-9
+    singular = np.abs(det3(J)) < 1e-9
     J_safe = np.where(singular[:, None, None], np.eye(3), J)
 
     def solve(rhs):
-        out = np.linalg.solve(J_safe, rhs[..., None])[..., 0]
+        out = solve3(J_safe, rhs)  # by the adjugate: batched LAPACK is slow on 3 x 3
         if singular.any():
             out[singular] = np.einsum("nij,nj->ni", np.linalg.pinv(J[singular], rcond=1e-12),
                                       rhs[singular])

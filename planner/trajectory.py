@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import make_interp_spline
 
 from planner.models import SampledTrajectory, SinusoidTrajectory
 
@@ -38,6 +37,8 @@ def _bc(end_condition: str, trailing: tuple):
 def spline_derivatives(t: np.ndarray, y: np.ndarray, end_condition: str, orders: int) -> tuple:
     """Quintic interpolating B-spline of y(t) (axis 0) and its derivatives 0..orders-1."""
     y = np.asarray(y, dtype=float)
+    from scipy.interpolate import make_interp_spline  # only sampled paths need it
+
     spl = make_interp_spline(t, y, k=5, bc_type=_bc(end_condition, y.shape[1:]), axis=0)
     return tuple(spl(t, nu=k) if k else np.asarray(y, dtype=float) for k in range(orders))
 

@@ -1,0 +1,70 @@
+"""Cold start: planning on closed-form imports no solver package, and none is lost.
+
+Each check runs in a fresh interpreter (a subprocess), since this process has long
+imported everything. Timings are in bench/bench_cold_start.py, never here.
+"""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+# what planning a circle on closed-form must not import: the solver packages and modelling
+# layers, the plotting and optimisation libraries, the other packages of the project
+HEAVY = ["cvxpy", "qpsolvers", "clarabel", "osqp", "scs", "ecos", "daqp", "quadprog", "piqp",
+         "proxsuite", "highspy", "casadi", "matplotlib", "scipy.optimize", "scipy.sparse",
+         "service", "controller", "fastapi", "tqdm"]
+
+
+def _loaded_after(code: str) -> list[str]:
+    """Run ``code`` in a fresh interpreter; return which of HEAVY it imported."""
+    probe = f"{code}\nimport json, sys\nprint(json.dumps([m for m in {HEAVY!r} if m in sys.modules]))"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         cwd=ROOT, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_cli_plan_on_closed_form_imports_no_solver_package(tmp_path):
+    out = tmp_path / "plan.json"
+    loaded = _loaded_after(
+        "from planner.cli import main\n"
+        f"assert main(['plan', 'examples/paper.json', '-o', {str(out)!r}]) == 0")
+    assert loaded == []
+    assert json.loads(out.read_text())["status"] == "optimal"
+
+
+def test_a_backend_family_imports_its_own_package_only():
+    loaded = _loaded_after("from planner.backends import get_backend\n"
+                           "get_backend('cvxpy:CLARABEL')")
+    assert "cvxpy" in loaded
+    assert "qpsolvers" not in loaded and "casadi" not in loaded
+
+
+def test_backends_command_still_lists_every_installed_backend():
+    import cvxpy
+    import qpsolvers
+
+    from planner.backends.cvxpy_ import SOLVERS
+
+    out = subprocess.run([sys.executable, "-m", "planner.cli", "backends"], capture_output=True,
+                         text=True, cwd=ROOT, check=True).stdout
+    listed = [line.split()[0] for line in out.splitlines() if line.strip()]
+    expected = (["closed-form"]
+                + [f"cvxpy:{s}" for s in SOLVERS if s in cvxpy.installed_solvers()]
+                + [f"qpsolvers:{s}" for s in sorted(qpsolvers.available_solvers)]
+                + ["batched:osqp", "batched:clarabel"])
+    assert listed == expected
+
+
+def test_unknown_backend_still_names_the_installed_ones():
+    from planner.backends import get_backend
+    from planner.errors import SolverNotFound
+
+    try:
+        get_backend("cvxpy:NOPE")
+    except SolverNotFound as exc:
+        assert "qpsolvers:daqp" in str(exc) and "batched:osqp" in str(exc)
+    else:
+        raise AssertionError("an unknown backend was accepted")
