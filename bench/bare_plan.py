@@ -38,7 +38,6 @@ from planner.arms import (
     palm_acceleration_bias,
     palm_jacobian_columns,
 )
-from planner.kernels import solve3
 from planner.models import PlanRequest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -81,14 +80,21 @@ def _arm(arm: ArmParams, elbow: int, g, c, phi, force, radius):
     th, _ = inverse_kinematics((E[:, 0], E[:, 1]), p0, a, elbow)
     theta = np.unwrap(np.stack(th), axis=1)
     N = len(p0)
-    J = np.empty((N, 3, 3))
-    for k, col in enumerate(palm_jacobian_columns(theta, a)):
-        for i in range(3):
-            J[:, i, k] = col[i]
-    th1 = solve3(J, np.column_stack([E1, p1]))
+    J = [(jx, jy, 1.0) for jx, jy, _ in palm_jacobian_columns(theta, a)]  # columns of J
+
+    def det(u, v, w):
+        return (u[0] * (v[1] * w[2] - v[2] * w[1]) - u[1] * (v[0] * w[2] - v[2] * w[0])
+                + u[2] * (v[0] * w[1] - v[1] * w[0]))
+
+    dJ = det(*J)
+
+    def solve(r):  # Cramer's rule
+        return np.column_stack([det(*(r if j == k else J[j] for j in range(3))) / dJ
+                                for k in range(3)])
+
+    th1 = solve((E1[:, 0], E1[:, 1], p1))
     bias = palm_acceleration_bias(theta, th1.T, a)
-    rhs = np.column_stack([E2[:, 0] - bias[0], E2[:, 1] - bias[1], p2])
-    th2 = solve3(J, rhs)
+    th2 = solve((E2[:, 0] - bias[0], E2[:, 1] - bias[1], p2))
     tau = np.column_stack(inverse_dynamics(theta, th1.T, th2.T, a, g, force=(force[:, 0], force[:, 1]),
                                            point=(P[:, 0], P[:, 1])))
     pts = [np.column_stack([np.broadcast_to(x, (N,)) for x in pt]) for pt in joint_points(theta, a)]

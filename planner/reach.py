@@ -35,7 +35,6 @@ from planner.arms import (
     palm_acceleration_bias,
     palm_jacobian_columns,
 )
-from planner.kernels import det3, solve3
 from planner.shapes import Circle, SupportShape
 
 BOUNDARY_POINTS = 256  # boundary samples for the clearance of a non-circular object
@@ -85,6 +84,12 @@ def contact_point_rates(shape: SupportShape, pose, phi):
     d_d = -rho * psi_d
     d_dd = -(rho_psi * psi_d**2 + rho * psi_dd)
     return (P, P_d, P_dd), (d, d_d, d_dd)
+
+
+def _det3(u, v, w):
+    """Return the determinants of 3 x 3 matrices with columns u, v, w (each three (N,) arrays)."""
+    return (u[0] * (v[1] * w[2] - v[2] * w[1]) - u[1] * (v[0] * w[2] - v[2] * w[0])
+            + u[2] * (v[0] * w[1] - v[1] * w[0]))
 
 
 def _segment_distance(p, a, b):
@@ -176,17 +181,22 @@ def arm_motion(shape: SupportShape, arm, elbow: int, gravity, pose, phi, force) 
     theta = np.stack(th, axis=0)  # (3, N)
     theta = np.unwrap(theta, axis=1)
 
-    J = np.stack([_cols(col, len(ph)) for col in palm_jacobian_columns(theta, a)],
-                 axis=-1)  # (N, 3, 3)
+    cols = [tuple(np.broadcast_to(np.asarray(c, dtype=float), ph.shape) for c in col)
+            for col in palm_jacobian_columns(theta, a)]  # J's columns, each (J_x, J_y, 1)
     # det J = l1 l2 sin(theta_2): singular only with the elbow straight (edge of reach),
     # where the least-squares rates are taken
-    singular = np.abs(det3(J)) < 1e-9
-    J_safe = np.where(singular[:, None, None], np.eye(3), J)
+    det = _det3(*cols)
+    singular = np.abs(det) < 1e-9
+    safe_det = np.where(singular, 1.0, det)
 
     def solve(rhs):
-        out = solve3(J_safe, rhs)  # by the adjugate: batched LAPACK is slow on 3 x 3
+        """J x = rhs by Cramer's rule on the columns (batched LAPACK is slow on 3 x 3)."""
+        r = (rhs[:, 0], rhs[:, 1], rhs[:, 2])
+        out = np.column_stack([_det3(*(r if j == k else cols[j] for j in range(3))) / safe_det
+                               for k in range(3)])
         if singular.any():
-            out[singular] = np.einsum("nij,nj->ni", np.linalg.pinv(J[singular], rcond=1e-12),
+            J = np.stack([np.column_stack(c)[singular] for c in cols], axis=-1)
+            out[singular] = np.einsum("nij,nj->ni", np.linalg.pinv(J, rcond=1e-12),
                                       rhs[singular])
         return out
 
