@@ -25,6 +25,8 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
 bench: $(STAMP)
+	$(BIN)/python -m bench.bare_plan
+	$(BIN)/python -m bench.bench_cold_start
 	$(BIN)/python -m bench.bench_planner
 	$(BIN)/python -m bench.bench_simulate
 	$(BIN)/python -m bench.bench_service

@@ -76,6 +76,20 @@ def main(argv=None) -> int:
         t_alloc = _median_time(lambda: b.solve(ctx.problem, req.backend_options), repeat)
         print(f"{name:22s} {1e3 * t_plan:12.2f} {t_base_plan / t_plan:9.0f}x "
               f"{1e3 * t_alloc:16.2f} {t_base_alloc / t_alloc:9.0f}x")
+    # the circle's fast path (planner.planning.circle_allocation) vs the general allocation
+    # (build the ForceProblem, solve it with closed-form) on the same plan
+    from planner.planning import assemble
+
+    cf = get_backend("closed-form")
+
+    def general() -> None:
+        c = prepare(req)
+        assemble(c, cf.solve(c.problem, req.backend_options), cf.name)
+
+    t_fast = _median_time(lambda: planner.plan(req), 20)
+    t_general = _median_time(general, 20)
+    print(f"closed-form plan: circle fast path {1e3 * t_fast:.2f} ms, general allocation "
+          f"{1e3 * t_general:.2f} ms ({t_general / t_fast:.2f}x)")
     print("targets: closed-form >= 1000x, a batched backend >= 20x (whole plan)")
     return 0
 

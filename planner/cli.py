@@ -91,7 +91,8 @@ times: wall clock per backend; total = build + solve + other.
 
 def _ms(seconds: float) -> str:
     """Milliseconds to three significant figures: a short time is never shown as 0.00."""
-    return f"{seconds * 1e3:.3g}"
+    ms = seconds * 1e3
+    return f"{ms:.0f}" if ms >= 100 else f"{ms:.3g}"
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
