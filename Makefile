@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-dev
 
-.PHONY: demo test install bench openapi serve lint clean
+.PHONY: demo test install bench openapi serve lint clean contract
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +31,10 @@ bench: $(STAMP)
 
 openapi: $(STAMP)
 	$(BIN)/python -m service.openapi_dump openapi/openapi.json
+
+# The API contract in full: schemathesis, every check, seeds 1-3, 200 examples per operation.
+contract: $(STAMP)
+	CONTRACT_EXAMPLES=200 $(BIN)/python -m pytest -q -p no:randomly tests/service/test_service_contract.py
 
 serve: $(STAMP)
 	$(BIN)/rolling-contacts serve

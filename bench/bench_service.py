@@ -1,4 +1,20 @@
-"""Benchmark of the HTTP service: ``python -m bench.bench_service [--repeat N]``.
+"""Benchmark of the HTTP service: ``python -m bench.bench_service [--repeat N] [--scenario S]``.
+
+Scenarios (``--scenario``, default ``latency``; ``all`` runs every one), each against
+servers it starts on loopback ports, with bounded request counts:
+
+- ``latency``: items 1 and 2 below;
+- ``load``: 1, 8 and 32 clients on 1 and 2 uvicorn workers, small allocations:
+  throughput, p50, p99, errors; then the RSS of server + solver processes over
+  1000 mixed requests;
+- ``starvation``: a small allocation's p50/p99 idle, then while four clients flood
+  the paper plan on ``qpsolvers:osqp``: the ratio p99 / idle p99, threads and RSS after;
+- ``abandonment``: requests that hit the time limit (504) and clients that give up:
+  CPU seconds used and RSS of all server processes 0.5, 1 and 2 s after, threads;
+- ``failures``: the issue's list, re-run: each check prints what happened.
+
+``--python-path DIR`` runs the servers from another source tree (e.g. the code before
+a change, from ``git archive``), for before/after figures.
 
 1. Latency of POST /v1/plans for the paper scenario (examples/paper.json, 8001
    samples) from one client against a running ``rolling-contacts serve`` on a
@@ -44,11 +60,19 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def start_server(port: int) -> subprocess.Popen:
+PYTHON_PATH: str | None = None
+
+
+def start_server(port: int, env: dict[str, str] | None = None,
+                 workers: int = 1) -> subprocess.Popen:
     exe = Path(sys.executable).parent / "rolling-contacts"
+    full = {**os.environ, **(env or {})}
+    if PYTHON_PATH:
+        full["PYTHONPATH"] = PYTHON_PATH
     proc = subprocess.Popen(
-        [str(exe), "serve", "--port", str(port), "--log-level", "warning"],
-        env=os.environ.copy(), stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
+        [str(exe), "serve", "--port", str(port), "--log-level", "warning",
+         "--workers", str(workers)],
+        env=full, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
     )
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
@@ -62,12 +86,8 @@ def start_server(port: int) -> subprocess.Popen:
     raise SystemExit("bench_service: the server did not become ready")
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--repeat", type=int, default=30, help="calls per measurement (default 30)")
-    p.add_argument("--url", help="use a server already running there instead of starting one")
-    args = p.parse_args(argv)
-
+def latency(args) -> None:
+    """Items 1 and 2 of the module docstring."""
     from fastapi.encoders import jsonable_encoder
 
     import planner
@@ -120,6 +140,335 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  dump_plan_json (orjson, numpy)   {fast * 1e3:8.2f} ms")
     print(f"  model_dump_json (pydantic)       {pyd * 1e3:8.2f} ms   ({pyd / fast:5.1f}x slower)")
     print(f"  jsonable_encoder + json.dumps    {enc * 1e3:8.2f} ms   ({enc / fast:5.1f}x slower)")
+
+
+
+# ============================================================================ scenarios
+
+HOLD = {
+    "contacts": [
+        {"point": [-0.11, 0.0], "normal": [1.0, 0.0], "friction_coefficient": 0.5},
+        {"point": [0.11, 0.0], "normal": [-1.0, 0.0], "friction_coefficient": 0.5},
+    ],
+    "force": [0.0, 4.2183], "moment": 0.0, "critical_force": 10.0, "backend": "closed-form",
+}
+
+
+def _paper() -> dict:
+    return json.loads((ROOT / "examples" / "paper.json").read_text())
+
+
+class Server:
+    """A ``rolling-contacts serve`` on a free loopback port, measured with psutil."""
+
+    def __init__(self, env: dict[str, str] | None = None, workers: int = 1):
+        import psutil
+
+        self.port = _free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.t0 = time.perf_counter()
+        self.proc = start_server(self.port, env, workers)
+        self.ps = psutil.Process(self.proc.pid)
+
+    def procs(self):
+        import psutil
+
+        out = [self.ps]
+        for p in self.ps.children(recursive=True):
+            try:
+                if p.status() != psutil.STATUS_ZOMBIE:
+                    out.append(p)
+            except psutil.NoSuchProcess:
+                pass
+        return out
+
+    def rss_mb(self) -> float:
+        total = 0
+        for p in self.procs():
+            try:
+                total += p.memory_info().rss
+            except Exception:  # noqa: BLE001 - gone meanwhile
+                pass
+        return total / 1e6
+
+    def cpu_s(self) -> float:
+        total = 0.0
+        for p in self.procs():
+            try:
+                t = p.cpu_times()
+                total += t.user + t.system
+            except Exception:  # noqa: BLE001
+                pass
+        return total
+
+    def threads(self) -> int:
+        return sum(p.num_threads() for p in self.procs())
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        t0 = time.perf_counter()
+        self.proc.terminate()
+        try:
+            self.exit_code = self.proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.exit_code = self.proc.wait()
+        self.stop_s = time.perf_counter() - t0
+
+
+def _pct(values: list[float], q: float) -> float:
+    if not values:
+        return float("nan")
+    v = sorted(values)
+    return v[min(len(v) - 1, int(round(q / 100 * (len(v) - 1))))]
+
+
+def _load(url: str, clients: int, total: int, body: dict, path: str = "/v1/allocations"):
+    """``total`` POSTs from ``clients`` concurrent keep-alive clients; latencies, errors, s."""
+    import asyncio
+
+    async def run():
+        lat, errors = [], 0
+        left = total
+        limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
+        async with httpx.AsyncClient(base_url=url, timeout=120, limits=limits) as c:
+            async def one():
+                nonlocal left, errors
+                while left > 0:
+                    left -= 1
+                    t0 = time.perf_counter()
+                    try:
+                        r = await c.post(path, json=body)
+                        ok = r.status_code == 200
+                    except httpx.HTTPError:
+                        ok = False
+                    lat.append(time.perf_counter() - t0)
+                    errors += not ok
+            t0 = time.perf_counter()
+            await asyncio.gather(*(one() for _ in range(clients)))
+            return lat, errors, time.perf_counter() - t0
+
+    return asyncio.run(run())
+
+
+def scenario_load(args) -> None:
+    """1, 8, 32 clients on 1 and 2 workers; then memory over 1000 requests."""
+    print("small allocation (closed-form, 2 contacts), keep-alive clients, loopback")
+    print(f"{'workers':>7} {'clients':>7} {'requests':>8} {'req/s':>8} {'p50 ms':>8} "
+          f"{'p99 ms':>8} {'errors':>6}")
+    for workers in (1, 2):
+        with Server({"ROLLING_CONTACTS_SMALL_QUEUE": "64"}, workers=workers) as srv:
+            _load(srv.url, 4, 40, HOLD)  # warm
+            for clients in (1, 8, 32):
+                n = 300 if clients == 1 else 600
+                lat, errors, wall = _load(srv.url, clients, n, HOLD)
+                print(f"{workers:7d} {clients:7d} {n:8d} {n / wall:8.1f} "
+                      f"{_pct(lat, 50) * 1e3:8.2f} {_pct(lat, 99) * 1e3:8.2f} {errors:6d}",
+                      flush=True)
+    short = _paper()
+    short["trajectory"] = {**short["trajectory"], "duration": 0.5, "rate": 100.0}
+    with Server() as srv:
+        _load(srv.url, 4, 40, HOLD)
+        rss0 = srv.rss_mb()
+        marks = []
+        for k in range(10):  # 1000 requests: 500 allocations and 500 short plans
+            _load(srv.url, 8, 50, HOLD)
+            _load(srv.url, 8, 50, short, "/v1/plans")
+            marks.append(srv.rss_mb())
+        print(f"memory over 1000 requests (1 worker): RSS of server + solver processes "
+              f"{rss0:.0f} MB before, after each 100: "
+              f"{', '.join(f'{m:.0f}' for m in marks)} MB; growth {marks[-1] - rss0:+.1f} MB")
+
+
+def scenario_starvation(args) -> None:
+    """Small allocations while four clients flood the paper plan on qpsolvers:osqp."""
+    import threading
+
+    flood_body = {**_paper(), "backend": "qpsolvers:osqp"}
+    with Server({"ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S": "60"}) as srv:
+        _load(srv.url, 1, 20, HOLD)
+        base, _, _ = _load(srv.url, 1, 100, HOLD)
+        stop = threading.Event()
+        statuses: dict[int, int] = {}
+
+        def flood():
+            with httpx.Client(base_url=srv.url, timeout=120) as c:
+                while not stop.is_set():
+                    try:
+                        code = c.post("/v1/plans", json=flood_body).status_code
+                    except httpx.HTTPError:
+                        code = -1
+                    statuses[code] = statuses.get(code, 0) + 1
+                    if code == 503:
+                        time.sleep(0.2)
+
+        threads = [threading.Thread(target=flood, daemon=True) for _ in range(4)]
+        for t in threads:
+            t.start()
+        time.sleep(3)  # the flood is under way
+        victim, errors, _ = _load(srv.url, 1, 200, HOLD)
+        stop.set()
+        print(f"victim (small allocation): idle p50 {_pct(base, 50) * 1e3:.2f} ms, "
+              f"p99 {_pct(base, 99) * 1e3:.2f} ms; under the flood p50 "
+              f"{_pct(victim, 50) * 1e3:.2f} ms, p99 {_pct(victim, 99) * 1e3:.2f} ms, "
+              f"errors {errors}; p99 / idle p99 = {_pct(victim, 99) / _pct(base, 99):.2f}",
+              flush=True)
+        for t in threads:
+            t.join(150)
+        print(f"flood answers so far: {dict(sorted(statuses.items()))}")
+        time.sleep(2)
+        print(f"after the flood: {srv.threads()} threads in all server processes, "
+              f"RSS {srv.rss_mb():.0f} MB")
+
+
+def _watch(srv: Server, label: str, idle_rss: float) -> None:
+    c0, t0 = srv.cpu_s(), time.perf_counter()
+    out = []
+    for at in (0.5, 1.0, 2.0):
+        time.sleep(max(0.0, t0 + at - time.perf_counter()))
+        c1 = srv.cpu_s()
+        out.append(f"t+{at:g}s: CPU {c1 - c0:.2f} s used, RSS {srv.rss_mb() - idle_rss:+.0f} MB")
+    print(f"  {label}: " + "; ".join(out) + f"; threads {srv.threads()}", flush=True)
+
+
+def scenario_abandonment(args) -> None:
+    """504s and clients that give up: does the work stop?"""
+    slow = {**_paper(), "backend": "cvxpy:ECOS"}
+    with Server({"ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S": "2"}) as srv:
+        _load(srv.url, 1, 5, HOLD)
+        time.sleep(1)
+        rss0, thr0 = srv.rss_mb(), srv.threads()
+        print(f"idle: RSS {rss0:.0f} MB, {thr0} threads (server + solver processes)")
+        for k in range(3):
+            t = time.perf_counter()
+            r = httpx.post(f"{srv.url}/v1/plans", json=slow, timeout=120)
+            print(f"  504 #{k + 1}: {r.status_code} after {time.perf_counter() - t:.2f} s")
+            _watch(srv, "after the 504", rss0)
+        for k in range(3):
+            try:
+                httpx.post(f"{srv.url}/v1/plans", json=slow, timeout=0.7)
+            except httpx.HTTPError as exc:
+                print(f"  abandoned #{k + 1}: client gave up ({type(exc).__name__})")
+            _watch(srv, "after the client left", rss0)
+
+
+def scenario_failures(args) -> None:
+    """The issue's failure list, re-run one by one."""
+    paper = _paper()
+    with Server({"ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S": "10"}) as srv:
+        url = srv.url
+        big = {"contacts": [{"point": [float(k % 7) * 0.01, 0.0, 0.001 * k],
+                             "normal": [0.0, 0.0, 1.0]} for k in range(3000)],
+               "force": [0.0, 0.0, 1.0], "moment": [0.0, 0.0, 0.0], "backend": "cvxpy:ECOS"}
+        t = time.perf_counter()
+        r = httpx.post(f"{url}/v1/allocations", json=big, timeout=120)
+        print(f"3000-contact 3D allocation on cvxpy:ECOS: {r.status_code} in "
+              f"{(time.perf_counter() - t) * 1e3:.0f} ms: {r.text[:160]}")
+        t = time.perf_counter()
+        r = httpx.post(f"{url}/v1/comparisons", json={"plan": paper}, timeout=120)
+        print(f"comparison without backends on 8001 samples: {r.status_code} in "
+              f"{(time.perf_counter() - t) * 1e3:.0f} ms: {r.text[:200]}")
+        r = httpx.post(f"{url}/v1/plans", json={**paper, "backend": "x" * 1_000_000},
+                       timeout=60)
+        print(f"1 MB backend name: {r.status_code}, error body {len(r.content)} bytes")
+        r = httpx.get(f"{url}/healthz")
+        sec = [h for h in ("content-security-policy", "x-content-type-options",
+                           "x-frame-options", "referrer-policy", "x-request-id")
+               if h in r.headers]
+        print(f"security headers / request id on /healthz: {sec or 'none'}")
+        for body in ({**paper, "external_wrench": []},
+                     {"allocation": HOLD, "plan": paper},
+                     {**HOLD, "reference_point": [0.0, 0.0, 0.0]}):
+            path = "/v1/comparisons" if "allocation" in body else (
+                "/v1/allocations" if "contacts" in body else "/v1/plans")
+            r = httpx.post(f"{url}{path}", json=body, timeout=60)
+            print(f"  {path} {list(body)[:3]}...: {r.status_code}")
+        spec = httpx.get(f"{url}/openapi.json").json()["components"]["schemas"]
+        print(f"spec: AllocationRequest oneOf: {'oneOf' in spec['AllocationRequest']}, "
+              f"ComparisonRequest oneOf: {'oneOf' in spec['ComparisonRequest']}")
+        # slow headers and stalled bodies
+        socks = []
+        for _ in range(20):
+            s = socket.create_connection(("127.0.0.1", srv.port))
+            s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n")
+            socks.append(s)
+        for _ in range(20):
+            s = socket.create_connection(("127.0.0.1", srv.port))
+            s.sendall(b"POST /v1/plans HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+                      b"Content-Length: 8000000\r\n\r\n{" + b" " * 1_000_000)
+            socks.append(s)
+        time.sleep(1)
+        rss_stalled = srv.rss_mb()
+        t0 = time.perf_counter()
+        closed = 0
+        for s in socks:
+            s.settimeout(max(0.1, 45 - (time.perf_counter() - t0)))
+            try:
+                data = s.recv(100)
+                closed += 1 if data or True else 0
+            except (TimeoutError, OSError):
+                pass
+            s.close()
+        print(f"20 slow-header + 20 stalled 8 MB-body connections: RSS {rss_stalled:.0f} MB "
+              f"while held; {closed} of 40 answered/closed by the server within "
+              f"{time.perf_counter() - t0:.1f} s")
+        t = time.perf_counter()
+        srv.__exit__()
+        print(f"SIGTERM: exit status {srv.exit_code} after {time.perf_counter() - t:.1f} s")
+    # start-up: /healthz while the first POSTs arrive
+    import threading
+
+    srv = Server()
+    worst, stop = 0.0, threading.Event()
+
+    def poster():
+        while not stop.is_set():
+            try:
+                httpx.post(f"{srv.url}/v1/allocations", json=HOLD, timeout=30)
+            except httpx.HTTPError:
+                time.sleep(0.05)
+
+    ts = [threading.Thread(target=poster, daemon=True) for _ in range(4)]
+    for t in ts:
+        t.start()
+    ready_at = None
+    t_start = time.perf_counter()
+    while time.perf_counter() - t_start < 40:
+        t = time.perf_counter()
+        try:
+            httpx.get(f"{srv.url}/healthz", timeout=30)
+            worst = max(worst, time.perf_counter() - t)
+            if ready_at is None and httpx.get(f"{srv.url}/readyz").status_code == 200:
+                ready_at = time.perf_counter() - t_start
+                break
+        except httpx.HTTPError:
+            time.sleep(0.05)
+    stop.set()
+    print(f"start-up under POSTs: slowest /healthz {worst * 1e3:.0f} ms; ready after "
+          f"{ready_at if ready_at is None else round(ready_at, 1)} s")
+    srv.__exit__()
+
+
+SCENARIOS = {"load": scenario_load, "starvation": scenario_starvation,
+             "abandonment": scenario_abandonment, "failures": scenario_failures}
+
+
+def main(argv: list[str] | None = None) -> int:
+    global PYTHON_PATH
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--repeat", type=int, default=30, help="calls per measurement (default 30)")
+    p.add_argument("--url", help="latency: use a server already running there")
+    p.add_argument("--scenario", default="latency",
+                   choices=["latency", "all", *SCENARIOS], help="what to measure")
+    p.add_argument("--python-path", help="run the servers from this source tree")
+    args = p.parse_args(argv)
+    PYTHON_PATH = args.python_path
+    names = ["latency", *SCENARIOS] if args.scenario == "all" else [args.scenario]
+    for name in names:
+        print(f"== {name}", flush=True)
+        latency(args) if name == "latency" else SCENARIOS[name](args)
     return 0
 
 

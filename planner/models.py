@@ -310,24 +310,75 @@ class Contact(_Model):
     """One point contact with Coulomb friction."""
 
     point: LengthVec = Field(..., description="Contact point, 2 or 3 coordinates [m].")
-    normal: list[_range(-1e3, 1e3)] = Field(
+    normal: Annotated[list[_range(-1e3, 1e3)], Field(min_length=2, max_length=3)] = Field(
         ..., description="Inward normal of the object at the contact (need not be unit) [-]."
     )
     friction_coefficient: Friction = Field(DEFAULT_FRICTION, description="mu at this contact [-].")
 
 
+MAX_CONTACTS = 1000  # hard ceiling; the service sets a lower, configurable one
+MAX_BACKEND_NAME = 100  # characters
+
+
+def _allocation_variants(schema: dict[str, Any]) -> None:
+    """The JSON Schema of an allocation: ``oneOf`` a planar (2D) and a spatial (3D) request.
+
+    In 2D every point, normal, ``force`` and ``reference_point`` has 2 components and
+    ``moment`` is a number; in 3D they have 3 and ``moment`` is a list of 3 (required,
+    as its default 0 is the planar one). ``critical_force`` needs exactly two contacts.
+    """
+    contact = Contact.model_json_schema()
+    props = schema.pop("properties")
+    required = schema.pop("required", [])
+    for key in ("type", "additionalProperties"):
+        schema.pop(key, None)
+    variants = []
+    for dim in (2, 3):
+        vec = {"minItems": dim, "maxItems": dim}
+        c = {**contact, "properties": {**contact["properties"]}}
+        c["properties"]["point"] = {**c["properties"]["point"], **vec}
+        c["properties"]["normal"] = {**c["properties"]["normal"], **vec}
+        c.pop("title", None)
+        p = {**props}
+        p["contacts"] = {**props["contacts"], "items": c}
+        p["force"] = {**props["force"], **vec}
+        ref = props["reference_point"]["anyOf"]
+        p["reference_point"] = {**props["reference_point"], "anyOf": [
+            {**r, **vec} if r.get("type") == "array" else r for r in ref]}
+        branches = props["moment"]["anyOf"]
+        scalar = [b for b in branches if b.get("type") == "number"]
+        vector = [b for b in branches if b.get("type") == "array"]
+        p["moment"] = ({**props["moment"], "anyOf": scalar} if dim == 2 else
+                       {**props["moment"], "anyOf": vector})
+        p["moment"].pop("default", None) if dim == 3 else None
+        variants.append({
+            "title": f"AllocationRequest{dim}D", "type": "object",
+            "additionalProperties": False, "properties": p,
+            "required": sorted(set(required) | ({"moment"} if dim == 3 else set())),
+            # Eq. (19): f_cc^d is defined for two contacts only.
+            "if": {"properties": {"critical_force": {"type": "number"}},
+                   "required": ["critical_force"]},
+            "then": {"properties": {"contacts": {"maxItems": 2}}},
+        })
+    schema["oneOf"] = variants
+
+
 class AllocationRequest(_Model):
     """Allocate contact forces at one instant (Eqs. (15)-(20), Section 3.1)."""
 
-    contacts: list[Contact] = Field(..., min_length=2, description="l >= 2 contacts.")
+    model_config = ConfigDict(json_schema_extra=_allocation_variants)
+
+    contacts: list[Contact] = Field(
+        ..., min_length=2, max_length=MAX_CONTACTS, description="l >= 2 contacts."
+    )
     force: ForceVec = Field(
         ..., description="Resultant force f_r the contacts must supply, Eq. (29) [N]."
     )
-    moment: Moment | list[Moment] = Field(
+    moment: Moment | Annotated[list[Moment], Field(min_length=3, max_length=3)] = Field(
         0.0,
         description=(
             "Resultant moment m_r the contacts must supply about `reference_point`, Eq. (30): "
-            "a scalar in 2D, 3 components in 3D [N m]."
+            "a number in 2D, 3 components in 3D [N m]."
         ),
     )
     reference_point: LengthVec | None = Field(
@@ -343,7 +394,9 @@ class AllocationRequest(_Model):
     min_normal_force: _range(0.0, 1e7) = Field(
         0.0, description="Lower bound on every normal force f_k.n_k, Eq. (15) [N]."
     )
-    backend: str = Field("closed-form", description="Force-allocation backend.")
+    backend: str = Field(
+        "closed-form", max_length=MAX_BACKEND_NAME, description="Force-allocation backend."
+    )
     backend_options: BackendOptions = Field(
         default_factory=BackendOptions, description="Tolerances and limits for the backend."
     )
@@ -361,10 +414,10 @@ class AllocationRequest(_Model):
                     )
             if float(np.linalg.norm(c.normal)) < 1e-12:
                 raise ValueError(f"contacts.{k}.normal: must not be zero")
-        n_moment = 1 if dim == 2 else 3
-        m = self.moment if isinstance(self.moment, list) else [self.moment]
-        if len(m) != n_moment:
-            raise ValueError(f"moment: needs {n_moment} component(s) for a {dim}D problem")
+        if dim == 2 and isinstance(self.moment, list):
+            raise ValueError("moment: must be a number for a 2D problem")
+        if dim == 3 and not isinstance(self.moment, list):
+            raise ValueError("moment: needs 3 components for a 3D problem")
         if self.reference_point is not None and len(self.reference_point) != dim:
             raise ValueError(f"reference_point: needs {dim} components")
         if self.critical_force is not None and len(self.contacts) != 2:
@@ -542,17 +595,37 @@ class Plan(_Model):
 # --------------------------------------------------------------------------- comparisons
 
 
+MAX_COMPARISON_BACKENDS = 64  # hard ceiling; the service sets a lower, configurable one
+
+
+def _plan_or_allocation(schema: dict[str, Any]) -> None:
+    """``oneOf``: a comparison has a ``plan`` or an ``allocation``, never both or neither."""
+    props = schema["properties"]
+    schema["oneOf"] = [
+        {"title": "PlanComparison", "required": ["plan"],
+         "properties": {"plan": props["plan"]["anyOf"][0], "allocation": {"type": "null"}}},
+        {"title": "AllocationComparison", "required": ["allocation"],
+         "properties": {"allocation": props["allocation"]["anyOf"][0], "plan": {"type": "null"}}},
+    ]
+
+
 class ComparisonRequest(_Model):
     """Run one plan or allocation request on a list of backends."""
+
+    model_config = ConfigDict(json_schema_extra=_plan_or_allocation)
 
     plan: PlanRequest | None = Field(None, description="A plan request to run on each backend.")
     allocation: AllocationRequest | None = Field(
         None, description="An allocation request to run on each backend."
     )
-    backends: list[str] | None = Field(
-        None, description="Backends to run (default: every installed one)."
+    backends: Annotated[
+        list[Annotated[str, Field(max_length=MAX_BACKEND_NAME)]],
+        Field(min_length=1, max_length=MAX_COMPARISON_BACKENDS),
+    ] | None = Field(None, description="Backends to run (default: every installed one).")
+    reference: str = Field(
+        "closed-form", max_length=MAX_BACKEND_NAME,
+        description="Backend the others are measured against.",
     )
-    reference: str = Field("closed-form", description="Backend the others are measured against.")
 
     @model_validator(mode="after")
     def _one(self) -> ComparisonRequest:

@@ -1,8 +1,14 @@
 """The FastAPI application: :func:`create_app` builds it from :class:`~service.settings.Settings`.
 
 Routers, one per resource (``service/routes``): ``/v1/plans``, ``/v1/allocations``,
-``/v1/comparisons``, ``/v1/backends``, ``/healthz``, ``/readyz``. Request and
+``/v1/comparisons``, ``/v1/backends``, ``/healthz``, ``/readyz``; the docs at
+``/docs`` and ``/redoc`` are served offline (:mod:`service.docs`). Request and
 response models are the planner's. Errors have one shape (:mod:`service.errors`).
+
+Solves run in solver processes, one pool per cost class (:mod:`service.pool`),
+started by the lifespan in a thread, so the event loop answers ``/healthz`` at
+once; until the pools are up ``/readyz`` and every solve answer 503
+``not_ready``. The server process imports no solver package.
 
 Infeasibility is answered with **200**: the request is well formed and the
 answer is a result, as in the Python API and the CLI: ``status`` is
@@ -14,16 +20,19 @@ feasible samples of a plan.
 
 from __future__ import annotations
 
+import asyncio
 import threading
 from contextlib import asynccontextmanager
 from importlib.metadata import PackageNotFoundError, version
+from typing import Any
 
 from fastapi import FastAPI
 
-from service import errors
-from service.body_limit import BodyLimitMiddleware
+from service import docs, errors
+from service.middleware import BodyLimit, RequestContext
+from service.pool import Pool
 from service.routes import allocations, backends, comparisons, health, plans
-from service.settings import Settings
+from service.settings import Settings, default_settings
 
 DESCRIPTION = """\
 Contact-location planning and critical-contact-force allocation for two-arm manipulation
@@ -31,8 +40,14 @@ with rolling contacts (Paljug, Yun, Kumar 1992), over HTTP.
 
 SI units and radians everywhere (m, kg, s, N, N m, rad); each field's unit is in its
 description. World frame x right, y up. Errors have one shape,
-`{"error": {"code", "message", "field", "details"}}`; a physically infeasible request is
+`{{"error": {{"code", "message", "field", "details"}}}}`; a physically infeasible request is
 answered 200 with `status: "infeasible"` and a `diagnosis`.
+
+Limits of this server (its settings): at most {max_samples} trajectory samples, {max_contacts}
+contacts per allocation, {max_backends} backends per comparison, and an estimated work of
+{max_cost:g} s per request (samples x the backend's per-sample cost); over them, 413 naming
+the limit. Requests take at most {time_limit:g} s, queue included (504, and the work is
+stopped). When the queue of a request's cost class is full: 503 with `Retry-After`.
 """
 
 
@@ -43,17 +58,101 @@ def _version() -> str:
         return "0.0.0"
 
 
-def warm_up(app: FastAPI) -> None:
-    """Import every solver package (the backend registry); /readyz answers 200 afterwards."""
-    from planner.backends import available_backends
+def make_pools(settings: Settings) -> dict[str, Pool]:
+    """The small and the large pool (not started)."""
+    return {
+        "small": Pool("small", settings.small_workers, settings.small_queue, nice=0,
+                      memory_bytes=settings.worker_memory_bytes),
+        "large": Pool("large", settings.large_workers, settings.large_queue, nice=10,
+                      memory_bytes=settings.worker_memory_bytes),
+    }
 
-    app.state.backend_count = len(available_backends())
+
+def warm_up(app: FastAPI) -> None:
+    """Start the solver pools (blocking); /readyz and the solves answer afterwards."""
+    state = app.state
+    with state.start_lock:
+        if state.ready:
+            return
+        pools = make_pools(state.settings)
+        found = [pool.start() for pool in pools.values()][0]
+        state.pools, state.backends = pools, found
+        state.backend_names = [b["name"] for b in found]
+        state.ready = True
+
+
+def shut_down(app: FastAPI) -> None:
+    """Kill every solver process (blocking)."""
+    app.state.ready = False
+    for pool in (app.state.pools or {}).values():
+        pool.stop()
+    app.state.pools = None
+
+
+def _log_failure(task: asyncio.Future) -> None:
+    if not task.cancelled() and task.exception() is not None:
+        errors.log.error("the solver processes did not start", exc_info=task.exception())
 
 
 @asynccontextmanager
 async def _lifespan(app: FastAPI):
-    threading.Thread(target=warm_up, args=(app,), name="warm-up", daemon=True).start()
-    yield
+    if app.state.ready or app.state.starting:  # started by its owner (warm_up): leave it
+        yield
+        return
+    app.state.starting = True
+    starting = asyncio.ensure_future(asyncio.to_thread(warm_up, app))
+    starting.add_done_callback(_log_failure)
+    try:
+        yield
+    finally:
+        if not starting.done():
+            await asyncio.wait({starting})
+        await asyncio.to_thread(shut_down, app)
+        app.state.starting = False
+
+
+def _set(schema: dict[str, Any], path: list[str], **values: Any) -> None:
+    """``schema[path...].update(values)`` if the path exists (list items by index)."""
+    node: Any = schema
+    for key in path:
+        try:
+            node = node[int(key)] if isinstance(node, list) else node[key]
+        except (KeyError, IndexError, ValueError, TypeError):
+            return
+    node.update(values)
+
+
+def apply_limits(spec: dict[str, Any], settings: Settings) -> dict[str, Any]:
+    """Write the server's limits into the OpenAPI document where JSON Schema can say them."""
+    s = spec["components"]["schemas"]
+    n = settings.max_samples
+    for col in ("t", "x", "y", "phi"):
+        _set(s, ["SampledTrajectory", "properties", col], minItems=6, maxItems=n)
+    _set(s, ["SinusoidTrajectory"], **{"x-max-samples": n})
+    _set(s, ["SinusoidTrajectory", "properties", "duration"], description=(
+        f"Duration of the plan [s]; duration x rate + 1 samples, at most {n} on this server "
+        "(413 too_many_samples)."))
+    for name in ("critical_force", "external_wrench"):
+        for k, branch in enumerate(s.get("PlanRequest", {}).get("properties", {})
+                                   .get(name, {}).get("anyOf", [])):
+            if branch.get("type") == "array" and (name == "critical_force"
+                                                  or branch["items"].get("type") == "array"):
+                _set(s, ["PlanRequest", "properties", name, "anyOf", str(k)],
+                     minItems=6, maxItems=n)
+    for k in range(2):
+        _set(s, ["AllocationRequest", "oneOf", str(k), "properties", "contacts"],
+             maxItems=settings.max_contacts)
+    backends = s.get("ComparisonRequest", {}).get("properties", {}).get("backends", {})
+    for branch in backends.get("anyOf", []):
+        if branch.get("type") == "array":
+            branch["maxItems"] = settings.max_comparison_backends
+    spec["info"]["x-limits"] = {
+        "max_samples": n, "max_contacts": settings.max_contacts,
+        "max_comparison_backends": settings.max_comparison_backends,
+        "max_cost_us": settings.max_cost, "solver_time_limit_s": settings.solver_time_limit_s,
+        "max_body_bytes": settings.max_body_bytes,
+    }
+    return spec
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -63,17 +162,40 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         title="rolling-contacts",
         version=_version(),
         summary="Rolling-contact planning and force allocation (Paljug, Yun, Kumar 1992)",
-        description=DESCRIPTION,
+        description=DESCRIPTION.format(
+            max_samples=settings.max_samples, max_contacts=settings.max_contacts,
+            max_backends=settings.max_comparison_backends, max_cost=settings.max_cost / 1e6,
+            time_limit=settings.solver_time_limit_s),
         lifespan=_lifespan,
+        docs_url=None,
+        redoc_url=None,
     )
-    app.state.settings = settings
-    app.state.backend_count = None
-    app.state.limiter = None
+    state = app.state
+    state.settings = settings
+    state.ready = False
+    state.starting = False
+    state.pools = None
+    state.backends = []
+    state.backend_names = []
+    state.start_lock = threading.Lock()
     errors.install(app)
-    app.add_middleware(BodyLimitMiddleware, max_body_bytes=settings.max_body_bytes)
+    docs.install(app)
+    app.add_middleware(BodyLimit, max_body_bytes=settings.max_body_bytes,
+                       timeout_s=settings.body_timeout_s)
+    app.add_middleware(RequestContext)
     for module in (plans, allocations, comparisons, backends, health):
         app.include_router(module.router)
+
+    plain_openapi = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            app.openapi_schema = apply_limits(plain_openapi(), settings)
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
     return app
 
 
 app = create_app()
+__all__ = ["app", "create_app", "default_settings", "shut_down", "warm_up"]

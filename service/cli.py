@@ -4,12 +4,21 @@ Discovered through the entry-point group ``rolling_contacts.commands`` as
 ``serve = "service.cli:register"``. Options default to the settings
 (``ROLLING_CONTACTS_HOST``, ``_PORT``, ``_WORKERS``); the limits come from the
 environment as well (:mod:`service.settings`), which uvicorn's worker
-processes inherit.
+processes inherit. The connection layer (header and body timeouts, header
+size limit, connection cap, keep-alive, graceful shutdown) is set from the
+same settings (:func:`service.protocol.uvicorn_options`). On SIGTERM or
+SIGINT the server stops accepting, lets requests in flight finish for up to
+``ROLLING_CONTACTS_SHUTDOWN_TIMEOUT_S``, kills the solver processes and exits 0.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
+import threading
+
+import uvicorn
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -29,19 +38,47 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 
 def cmd_serve(args) -> int:
-    import uvicorn
+    """Run uvicorn until SIGTERM/SIGINT; 0 after a graceful shutdown."""
+    from uvicorn.supervisors import Multiprocess
 
-    from service.settings import Settings
+    from service.protocol import uvicorn_options
+    from service.settings import env_settings
 
-    settings = Settings()
+    settings = env_settings()
     host = args.host or settings.host
     port = settings.port if args.port is None else args.port
     workers = args.workers or settings.workers
+    options = uvicorn_options(settings, args.log_level)
     if workers > 1:  # workers re-import the app by name, each with its settings from the env
-        uvicorn.run("service.app:app", host=host, port=port, workers=workers,
-                    log_level=args.log_level)
+        config = uvicorn.Config("service.app:app", host=host, port=port, workers=workers,
+                                **options)
+        server = GracefulServer(config)
+        sock = config.bind_socket()
+        Multiprocess(config, target=server.run, sockets=[sock]).run()
     else:
         from service.app import create_app
 
-        uvicorn.run(create_app(settings), host=host, port=port, log_level=args.log_level)
+        config = uvicorn.Config(create_app(settings), host=host, port=port, **options)
+        GracefulServer(config).run()
     return 0
+
+
+class GracefulServer(uvicorn.Server):
+    """uvicorn's server, but a SIGTERM/SIGINT that it handled is not re-raised at the end.
+
+    uvicorn re-raises the captured signal after its graceful shutdown, so the process
+    would end "killed by SIGTERM" (status 143) although it shut down cleanly.
+    """
+
+    @contextlib.contextmanager
+    def capture_signals(self):  # noqa: D102
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        old = {sig: signal.signal(sig, self.handle_exit)
+               for sig in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield
+        finally:
+            for sig, handler in old.items():
+                signal.signal(sig, handler)

@@ -14,14 +14,24 @@ first of which is the one in ``message``.
 | 404 | ``not_found`` | no such path |
 | 405 | ``method_not_allowed`` | wrong method (the ``Allow`` header lists the right ones) |
 | 413 | ``body_too_large`` | body over ``ROLLING_CONTACTS_MAX_BODY_BYTES`` |
+| 408 | ``request_timeout`` | headers or body not received within the header / body timeout |
 | 413 | ``too_many_samples`` | trajectory over ``ROLLING_CONTACTS_MAX_SAMPLES`` |
+| 413 | ``too_many_contacts`` | allocation over ``ROLLING_CONTACTS_MAX_CONTACTS`` |
+| 413 | ``too_many_backends`` | comparison over ``ROLLING_CONTACTS_MAX_COMPARISON_BACKENDS`` |
+| 413 | ``too_costly`` | estimated work (samples x backend cost) over ``ROLLING_CONTACTS_MAX_COST`` |
+| 431 | (plain) | request line and headers over ``ROLLING_CONTACTS_MAX_HEADER_BYTES`` |
 | 422 | ``invalid_input`` | a field is missing, of the wrong type, out of range, NaN or Infinity, ... |
 | 422 | ``malformed_json`` | the body is not JSON |
-| 422 | ``degenerate_input`` | numbers the planner cannot compute with (a 1e-300 m radius, ...) |
 | 422 | ``unknown_backend`` | backend unknown or not installed (the message names the installed ones) |
 | 500 | ``solver_error`` / ``internal_error`` | a solver or the service failed: a bug, please report it |
-| 503 | ``not_ready`` | GET /readyz before the solver packages are imported |
-| 504 | ``solver_time_limit`` | the solve took longer than ``ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S`` |
+| 503 | ``not_ready`` | the solver processes are still starting (``Retry-After``) |
+| 503 | ``overloaded`` | the queue of the request's cost class is full (``Retry-After``) |
+| 504 | ``solver_time_limit`` | over ``ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S``; the solver process is killed |
+
+Only :class:`planner.errors.PlannerError` subclasses are 4xx; any other
+exception is a bug, logged with its traceback and answered 500
+``internal_error`` with ``Connection: close``. Every string echoed from the
+request is truncated (:func:`clip`).
 
 A physically infeasible request is not an error: it gets 200 and the result
 carries ``status: "infeasible"`` and a ``diagnosis`` (see :mod:`service.app`).
@@ -61,9 +71,10 @@ class ErrorBody(BaseModel):
     code: str = Field(
         ...,
         description=(
-            "Stable machine-readable code: not_found, method_not_allowed, body_too_large, "
-            "too_many_samples, invalid_input, malformed_json, degenerate_input, unknown_backend, solver_error, "
-            "internal_error, not_ready, solver_time_limit."
+            "Stable machine-readable code: not_found, method_not_allowed, request_timeout, "
+            "body_too_large, too_many_samples, too_many_contacts, too_many_backends, too_costly, "
+            "invalid_input, malformed_json, unknown_backend, solver_error, internal_error, "
+            "not_ready, overloaded, solver_time_limit."
         ),
     )
     message: str = Field(..., description="A sentence for a person, naming the field.")
@@ -91,11 +102,27 @@ class ServiceError(Exception):
         self.headers = headers
 
 
+MAX_ECHO = 200  # characters of a request string (a field path, a backend name) echoed back
+MAX_MESSAGE = 1000
+
+
+def clip(text: str | None, limit: int = MAX_ECHO) -> str | None:
+    """``text`` cut to ``limit`` characters, saying how long it was."""
+    if text is None or len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text)} characters)"
+
+
 def error_response(status: int, code: str, message: str, field: str | None = None,
                    details: list[dict] | None = None, headers: dict[str, str] | None = None
                    ) -> JSONResponse:
-    body = {"error": {"code": code, "message": message, "field": field,
-                      "details": details or []}}
+    """A response in the one error shape; strings from the request are clipped."""
+    details = [{**d, "field": clip(d.get("field")),
+                "message": clip(d.get("message"), MAX_MESSAGE)} for d in (details or [])[:20]]
+    body = {"error": {"code": code, "message": clip(message, MAX_MESSAGE), "field": clip(field),
+                      "details": details}}
+    if status >= 500 and status != 503 and status != 504:
+        headers = {**(headers or {}), "Connection": "close"}
     return JSONResponse(body, status_code=status, headers=headers)
 
 
@@ -103,14 +130,16 @@ def error_response(status: int, code: str, message: str, field: str | None = Non
 _DESCRIPTIONS = {
     404: "No such path.",
     405: "Method not allowed on this path.",
-    413: "Request body or trajectory over the configured limit (body_too_large, "
-         "too_many_samples).",
-    422: "Invalid input (invalid_input, malformed_json, degenerate_input, unknown_backend), "
+    413: "Over a configured limit, named in the message (body_too_large, too_many_samples, "
+         "too_many_contacts, too_many_backends, too_costly).",
+    422: "Invalid input (invalid_input, malformed_json, unknown_backend), "
          "with the field path when there is one.",
     500: "A solver or the service failed on a valid request (solver_error, internal_error): "
-         "a bug, please report the request.",
-    503: "Not ready: still importing the solver packages (not_ready); retry after a second.",
-    504: "The solve took longer than the configured solver time limit (solver_time_limit).",
+         "a bug, please report the request. Sent with `Connection: close`.",
+    503: "Not ready (not_ready: the solver processes are starting) or overloaded (overloaded: "
+         "the queue of this request's cost class is full); retry after `Retry-After` seconds.",
+    504: "Longer than the solver time limit, queue included (solver_time_limit); the work "
+         "was stopped.",
 }
 
 
@@ -119,7 +148,7 @@ def responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
     return {s: {"model": ErrorResponse, "description": _DESCRIPTIONS[s]} for s in statuses}
 
 
-SOLVE_RESPONSES = responses(413, 422, 500, 504)
+SOLVE_RESPONSES = responses(413, 422, 500, 503, 504)
 
 
 # ----------------------------------------------------------------------------- validation errors
@@ -219,17 +248,6 @@ def install(app: FastAPI) -> None:
     async def _planner(request: Request, exc: PlannerError):
         return planner_error_response(exc)
 
-    @app.exception_handler(OverflowError)
-    async def _overflow(request: Request, exc: OverflowError):
-        # e.g. trajectory.duration x trajectory.rate overflows while the request is validated:
-        # bad input, not a server error.
-        log.warning("overflow on %s %s: %s", request.method, request.url.path, exc)
-        return error_response(
-            422, "invalid_input",
-            f"a number in the request is too large to compute with ({exc}); e.g. "
-            "trajectory.duration x trajectory.rate must give a finite sample count",
-            details=[{"field": None, "type": "overflow", "message": str(exc)}])
-
     @app.exception_handler(Exception)
     async def _internal(request: Request, exc: Exception):
         log.exception("internal error on %s %s", request.method, request.url.path)
@@ -237,18 +255,30 @@ def install(app: FastAPI) -> None:
                               f"internal error ({type(exc).__name__}); please report this request")
 
 
-def planner_error_response(exc: PlannerError) -> JSONResponse:
-    """ProblemError and SolverNotFound are bad input (422); SolverError is ours (500)."""
+def planner_error_fields(exc: PlannerError) -> tuple[int, str, str, str | None]:
+    """(status, code, message, field) of a planner error.
+
+    ProblemError and SolverNotFound are bad input (422); SolverError is ours (500).
+    """
     if isinstance(exc, SolverNotFound):
-        return error_response(422, "unknown_backend", str(exc), "backend",
-                              [{"field": "backend", "type": "unknown_backend",
-                                "message": str(exc)}])
+        return 422, "unknown_backend", str(exc), "backend"
     if isinstance(exc, ProblemError):
         message = f"{exc.field}: {exc.message}" if exc.field else exc.message
-        return error_response(422, "invalid_input", message, exc.field or None,
-                              [{"field": exc.field or None, "type": "problem_error",
-                                "message": message}])
+        return 422, "invalid_input", message, exc.field or None
     if isinstance(exc, SolverError):
-        log.error("solver error: %s", exc)
-        return error_response(500, "solver_error", f"{exc}")
-    return error_response(422, "invalid_input", str(exc))
+        return 500, "solver_error", str(exc), None
+    return 422, "invalid_input", str(exc), None
+
+
+def fields_response(status: int, code: str, message: str, field: str | None) -> JSONResponse:
+    """The error response of :func:`planner_error_fields`' answer."""
+    if status >= 500:
+        log.error("%s: %s", code, message)
+    kind = {"invalid_input": "problem_error"}.get(code, code)
+    return error_response(status, code, message, field,
+                          [{"field": field, "type": kind, "message": message}])
+
+
+def planner_error_response(exc: PlannerError) -> JSONResponse:
+    """The HTTP answer to a planner error raised in the server process."""
+    return fields_response(*planner_error_fields(exc))

@@ -1,73 +1,127 @@
-"""Run CPU-bound planner calls off the event loop, bounded in number and in time.
+"""Run planner calls in the solver processes of a cost class, bounded in number and in time.
 
-Each call runs in a worker thread (``anyio.to_thread.run_sync``) under a
-capacity limiter of ``max_concurrent_solves`` threads, inside
-``anyio.fail_after(solver_time_limit_s)``. Past the limit the request gets 504
-``solver_time_limit`` at once; the thread itself cannot be interrupted, so it
-is abandoned and finishes in the background (Python threads cannot be killed),
-its result discarded. The limit counts the time spent queued for a thread.
+:func:`run_solve` takes a worker of the request's pool (waiting in its bounded
+queue, or 503 ``overloaded`` with ``Retry-After`` when the queue is full), sends
+it the job and waits for the answer, the client's disconnection or the time
+limit, whichever comes first. At the limit (504 ``solver_time_limit``) or on
+disconnection the worker is killed, reaped and replaced
+(:meth:`service.pool.Pool.replace`): the work stops, and the slot is held until
+it has. The limit counts the time spent queued.
+
+Only :class:`planner.errors.PlannerError` subclasses become 4xx (mapped in the
+worker by :func:`service.errors.planner_error_fields`); any other exception in
+a worker is a bug: logged with the worker's traceback and answered 500
+``internal_error``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import TypeVar
+import asyncio
+import contextlib
+from typing import Any
 
-import anyio
-import anyio.to_thread
-from fastapi import Request
+from fastapi import Request, Response
 
-from planner.errors import PlannerError
-from service.errors import ServiceError, log
-
-T = TypeVar("T")
+from service.errors import ServiceError, fields_response, log
+from service.pool import Pool, QueueFull, Stopped, Worker, WorkerDied
 
 
-def _guarded(fn: Callable[[], T]) -> Callable[[], T]:
-    """Numerical failures inside the planner on a schema-valid request are bad input (422).
-
-    The planner raises :class:`PlannerError` for what it checks; a numpy or scipy
-    ``ValueError``/``ArithmeticError`` (``LinAlgError: SVD did not converge`` for a
-    5e-324 m ellipse) means the numbers were degenerate. It is answered 422
-    ``degenerate_input`` and logged with its traceback, so the planner can learn to
-    reject it by name. Anything else stays a 500: a bug.
-    """
-
-    def call() -> T:
-        try:
-            return fn()
-        except PlannerError:
-            raise
-        except (ArithmeticError, ValueError) as exc:
-            log.warning("degenerate input: %s: %s", type(exc).__name__, exc, exc_info=True)
-            raise ServiceError(
-                422, "degenerate_input",
-                f"the planner could not compute this request ({type(exc).__name__}: {exc}); "
-                "a size, mass or other number is too small, too large or degenerate",
-            ) from exc
-
-    return call
+class ClientGone(Exception):
+    """The client closed the connection before the answer."""
 
 
-def _limiter(request: Request) -> anyio.CapacityLimiter:
+def pools_or_503(request: Request) -> dict[str, Pool]:
+    """The app's pools; 503 ``not_ready`` while the solver processes are still starting."""
     state = request.app.state
-    if getattr(state, "limiter", None) is None:  # created inside the event loop
-        state.limiter = anyio.CapacityLimiter(state.settings.max_concurrent_solves)
-    return state.limiter
+    if not state.ready:
+        raise ServiceError(503, "not_ready", "the solver processes are still starting; retry",
+                           headers={"Retry-After": "1"})
+    return state.pools
 
 
-async def run_solve(request: Request, fn: Callable[[], T]) -> T:
-    """``fn()`` in a worker thread; 504 ``solver_time_limit`` if it takes too long."""
-    limit = request.app.state.settings.solver_time_limit_s
+async def _disconnected(request: Request) -> None:
+    """Return when the client has gone (the ASGI ``http.disconnect`` message)."""
+    while True:
+        message = await request.receive()
+        if message["type"] == "http.disconnect":
+            return
+
+
+async def _answer(worker: Worker, job: str, payload: Any, request: Request) -> tuple:
+    call = asyncio.ensure_future(worker.call(job, payload))
+    gone = asyncio.ensure_future(_disconnected(request))
     try:
-        with anyio.fail_after(limit):
-            return await anyio.to_thread.run_sync(
-                _guarded(fn), abandon_on_cancel=True, limiter=_limiter(request)
-            )
-    except TimeoutError:
+        await asyncio.wait({call, gone}, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        gone.cancel()
+        if not call.done():
+            call.cancel()
+    if call.done() and not call.cancelled():
+        return call.result()
+    raise ClientGone()
+
+
+async def run_solve(request: Request, cost_class: str, job: str, payload: Any) -> Response:
+    """``job`` on ``payload`` in a worker of pool ``cost_class``; the HTTP answer."""
+    settings = request.app.state.settings
+    pool = pools_or_503(request)[cost_class]
+    limit = settings.solver_time_limit_s
+    worker: Worker | None = None
+    try:
+        async with asyncio.timeout(limit):
+            worker = await pool.acquire()
+            answer = await _answer(worker, job, payload, request)
+    except QueueFull:
+        retry = max(1, round(limit / 4))
         raise ServiceError(
-            504, "solver_time_limit",
-            f"the solve took longer than the solver time limit of {limit:g} s "
-            "(ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S); shorten the trajectory or pick a faster "
-            "backend",
+            503, "overloaded",
+            f"the queue of {cost_class} requests is full ({pool.queue} waiting, "
+            f"ROLLING_CONTACTS_{cost_class.upper()}_QUEUE); retry after {retry} s",
+            headers={"Retry-After": str(retry)},
         ) from None
+    except Stopped:
+        raise ServiceError(503, "not_ready", "the server is shutting down",
+                           headers={"Retry-After": "1"}) from None
+    except BaseException as exc:  # time limit, client gone, worker died, server cancelled
+        if worker is not None:
+            await _stop(pool, worker)
+        if isinstance(exc, TimeoutError):
+            raise ServiceError(
+                504, "solver_time_limit",
+                f"the request took longer than the solver time limit of {limit:g} s "
+                "(ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S); the work was stopped. Shorten the "
+                "trajectory or pick a faster backend",
+            ) from None
+        if isinstance(exc, ClientGone):
+            log.info("client went away during a %s; solver process %d stopped", job, worker.pid)
+            return Response(status_code=499)
+        if isinstance(exc, WorkerDied):
+            log.error("solver process died during a %s: %s", job, exc)
+            raise ServiceError(500, "internal_error",
+                               f"the solver process died ({exc}); please report this request",
+                               headers={"Connection": "close"}) from None
+        raise
+    pool.release(worker)
+    kind, *rest = answer
+    if kind == "ok":
+        return Response(rest[0], media_type="application/json")
+    if kind == "error":
+        return fields_response(*rest)
+    name, message, tb = rest
+    log.error("internal error in a %s (%s: %s); solver traceback:\n%s", job, name, message, tb)
+    raise ServiceError(500, "internal_error",
+                       f"internal error ({name}); please report this request",
+                       headers={"Connection": "close"})
+
+
+async def _stop(pool: Pool, worker: Worker) -> None:
+    """Kill the worker and wait until it has gone; the replacement starts in the background."""
+    worker.kill()
+    with contextlib.suppress(BaseException):
+        await asyncio.shield(worker.reap())
+    task = asyncio.get_running_loop().create_task(pool.replace(worker))
+    request_tasks.add(task)
+    task.add_done_callback(request_tasks.discard)
+
+
+request_tasks: set[asyncio.Task] = set()

@@ -6,6 +6,7 @@ dependency validates the raw body first with ``model_validate_json(strict=True)`
 (JSON arrays still become tuples, strings enums, integers floats; NaN and
 Infinity are rejected by the models' ``allow_inf_nan=False``), and raises
 ``RequestValidationError`` so the error has the usual shape and field path.
+Any other exception from a validator is a bug and stays a 500.
 """
 
 from __future__ import annotations
@@ -28,14 +29,5 @@ def strict_json(model: type[BaseModel]) -> Callable:
             raise RequestValidationError(
                 [{**e, "loc": ("body", *e["loc"])} for e in exc.errors(include_url=False)]
             ) from None
-        except (ArithmeticError, LookupError, TypeError, ValueError) as exc:
-            # A model validator that crashed on odd input (e.g. an empty per-sample list, or
-            # duration x rate overflowing): still bad input, never a 500.
-            raise RequestValidationError([{
-                "type": "invalid_request", "loc": ("body",),
-                "msg": f"the request could not be validated ({type(exc).__name__}: {exc}): an "
-                       "empty list, or a number too large to compute with (e.g. "
-                       "trajectory.duration x trajectory.rate)",
-            }]) from None
 
     return check

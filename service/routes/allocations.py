@@ -4,14 +4,13 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Body, Depends, Request
+from fastapi import APIRouter, Body, Depends, Request, Response
 
-import planner
 from planner.models import AllocationRequest, AllocationResult
 from service.errors import SOLVE_RESPONSES
-from service.limits import check_backend
+from service.limits import admit_allocation
 from service.routes.examples import ALLOCATION_EXAMPLES
-from service.solve import run_solve
+from service.solve import pools_or_503, run_solve
 from service.strict import strict_json
 
 router = APIRouter(prefix="/v1", tags=["allocations"])
@@ -32,8 +31,10 @@ router = APIRouter(prefix="/v1", tags=["allocations"])
 async def create_allocation(
     request: Request,
     body: Annotated[AllocationRequest, Body(openapi_examples=ALLOCATION_EXAMPLES)],
-) -> AllocationResult:
+) -> Response:
     """Minimum-norm contact forces that balance the wrench (Eqs. (29)-(30)) inside the
     friction cones (Eqs. (15)-(16)), with f_cc >= f_cc^d for two contacts (Eq. (19))."""
-    check_backend(body.backend)
-    return await run_solve(request, lambda: planner.allocate(body))
+    pools_or_503(request)
+    state = request.app.state
+    cost_class = admit_allocation(body, state.settings, state.backend_names)
+    return await run_solve(request, cost_class, "allocate", body)

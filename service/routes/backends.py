@@ -2,25 +2,13 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 
-from planner.backends import available_backends, get_backend
 from planner.models import BackendDescription
 from service.errors import responses
+from service.solve import pools_or_503
 
 router = APIRouter(prefix="/v1", tags=["backends"])
-
-
-def describe_backends() -> list[BackendDescription]:
-    out = []
-    for name in available_backends():
-        be = get_backend(name)
-        c = be.capabilities
-        out.append(BackendDescription(
-            name=name, solver=be.solver, solver_version=be.version(), qp=c.qp, socp=c.socp,
-            batched=c.batched, warm_start=c.warm_start,
-        ))
-    return out
 
 
 @router.get(
@@ -28,8 +16,13 @@ def describe_backends() -> list[BackendDescription]:
     operation_id="listBackends",
     summary="List the installed backends and what each can solve",
     response_model=list[BackendDescription],
-    responses=responses(500),
+    responses=responses(500, 503),
 )
-def list_backends() -> list[BackendDescription]:
-    """The reference (closed-form) first. Names are what `backend` fields accept."""
-    return describe_backends()
+async def list_backends(request: Request) -> list[BackendDescription]:
+    """The reference (closed-form) first. Names are what `backend` fields accept.
+
+    Described by the solver processes when they start (the server process imports no
+    solver package): 503 ``not_ready`` until then.
+    """
+    pools_or_503(request)
+    return [BackendDescription(**b) for b in request.app.state.backends]

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Body, Depends, Request
+from fastapi import APIRouter, Body, Depends, Request, Response
 
-from planner import compare
 from planner.models import ComparisonReport, ComparisonRequest
 from service.errors import SOLVE_RESPONSES
-from service.limits import check_backend, check_samples
+from service.limits import admit_comparison
 from service.routes.examples import COMPARISON_EXAMPLES
-from service.solve import run_solve
+from service.solve import pools_or_503, run_solve
 from service.strict import strict_json
 
 router = APIRouter(prefix="/v1", tags=["comparisons"])
@@ -31,11 +30,9 @@ router = APIRouter(prefix="/v1", tags=["comparisons"])
 async def create_comparison(
     request: Request,
     body: Annotated[ComparisonRequest, Body(openapi_examples=COMPARISON_EXAMPLES)],
-) -> ComparisonReport:
+) -> Response:
     """The contact planning is done once; every backend solves the same force problem."""
-    if body.plan is not None:
-        check_samples(body.plan, request.app.state.settings, "plan.trajectory")
-    check_backend(body.reference, "reference")
-    for k, name in enumerate(body.backends or []):
-        check_backend(name, f"backends.{k}")
-    return await run_solve(request, lambda: compare(body))
+    pools_or_503(request)
+    state = request.app.state
+    cost_class = admit_comparison(body, state.settings, state.backend_names)
+    return await run_solve(request, cost_class, "compare", body)

@@ -13,28 +13,38 @@ router = APIRouter(tags=["health"])
 
 
 class Health(BaseModel):
+    """Liveness."""
+
     status: Literal["ok"] = Field("ok", description="Always ok: the process answers.")
 
 
 class Readiness(BaseModel):
-    status: Literal["ready"] = Field("ready", description="The solver packages are imported.")
+    """Readiness and the state of the solver pools."""
+
+    status: Literal["ready"] = Field("ready", description="The solver processes are up.")
     backends: int = Field(..., description="Number of installed backends.")
+    pools: dict[str, dict[str, int]] = Field(
+        ..., description="Per cost class (small, large): workers, busy workers, queued requests."
+    )
 
 
 @router.get("/healthz", operation_id="getHealth", summary="Liveness", response_model=Health,
             responses=responses(500))
 async def healthz() -> Health:
+    """The process answers (the event loop is free)."""
     return Health()
 
 
 @router.get(
-    "/readyz", operation_id="getReadiness", summary="Readiness: the solvers are imported",
+    "/readyz", operation_id="getReadiness", summary="Readiness: the solver processes are up",
     response_model=Readiness,
     responses=responses(500, 503),
 )
 async def readyz(request: Request) -> Readiness:
-    count = getattr(request.app.state, "backend_count", None)
-    if count is None:
-        raise ServiceError(503, "not_ready", "still importing the solver packages",
+    """200 once the solver processes are up, 503 ``not_ready`` before."""
+    state = request.app.state
+    if not state.ready:
+        raise ServiceError(503, "not_ready", "the solver processes are still starting",
                            headers={"Retry-After": "1"})
-    return Readiness(backends=count)
+    return Readiness(backends=len(state.backends),
+                     pools={name: pool.stats() for name, pool in state.pools.items()})

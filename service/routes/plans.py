@@ -6,12 +6,11 @@ from typing import Annotated
 
 from fastapi import APIRouter, Body, Depends, Request, Response
 
-import planner
-from planner.models import Plan, PlanRequest, dump_plan_json
+from planner.models import Plan, PlanRequest
 from service.errors import SOLVE_RESPONSES
-from service.limits import check_backend, check_samples
+from service.limits import admit_plan
 from service.routes.examples import PLAN_EXAMPLES
-from service.solve import run_solve
+from service.solve import pools_or_503, run_solve
 from service.strict import strict_json
 
 router = APIRouter(prefix="/v1", tags=["plans"])
@@ -37,8 +36,8 @@ async def create_plan(
     each force in its friction cone with f_cc = f_cc^d (Eqs. (31)-(34)), the palm orientations
     phi1, phi2 and their derivatives, and the forces from the chosen backend (Eqs. (15)-(20)).
     """
-    check_samples(body, request.app.state.settings)
-    check_backend(body.backend)
-    # Encoded in the worker thread with orjson (dump_plan_json), not jsonable_encoder.
-    content = await run_solve(request, lambda: dump_plan_json(planner.plan(body)))
-    return Response(content, media_type="application/json")
+    pools_or_503(request)
+    state = request.app.state
+    cost_class = admit_plan(body, state.settings, state.backend_names)
+    # Encoded in the solver process with orjson (dump_plan_json), not jsonable_encoder.
+    return await run_solve(request, cost_class, "plan", body)

@@ -1,4 +1,4 @@
-"""Fixtures for the service tests: an app with small limits, and an in-process client."""
+"""Fixtures for the service tests: an app with small limits and started solver pools."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from service.app import create_app, warm_up
+from service.app import create_app, shut_down, warm_up
 from service.settings import Settings
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -18,6 +18,7 @@ TEST_SETTINGS = {"max_samples": 1001, "max_body_bytes": 1_000_000, "solver_time_
 
 
 def make_app(**overrides):
+    """An app with the test settings and its solver pools started (shut it down after)."""
     app = create_app(Settings(**{**TEST_SETTINGS, **overrides}))
     warm_up(app)
     return app
@@ -25,7 +26,9 @@ def make_app(**overrides):
 
 @pytest.fixture(scope="module")
 def app():
-    return make_app()
+    app = make_app()
+    yield app
+    shut_down(app)
 
 
 @pytest.fixture(scope="module")

@@ -1,14 +1,19 @@
 """Contract tests: schemathesis drives every operation from the served OpenAPI document.
 
-All default checks (no server error, status codes, content types, headers and
-response bodies conform to the spec, positive and negative data, unsupported
-methods, ...), a fixed seed and a bounded number of examples per operation.
+Every built-in check (``--checks all``: no server error, status codes, content
+types, headers and bodies conform to the spec, schema-valid data accepted,
+schema-invalid data rejected, unsupported methods, ...), three fixed seeds and
+a bounded number of examples per operation (few in the suite, 200 in ``make
+contract``).
 
 One check is configured, not disabled: ``positive_data_acceptance`` also
-accepts 413 and 422 for schema-valid data, because JSON Schema cannot say what
-the service checks beyond it: strictly increasing sample times, per-sample
-lists as long as the trajectory, backend names that are installed, and the
-sample limit (lowered here to keep generated trajectories cheap).
+accepts 413 and 422 for schema-valid data, for what JSON Schema cannot say:
+strictly increasing sample times, per-sample lists as long as the trajectory,
+installed backend names, coincident contact points, a zero normal, and the
+limits that are products (duration x rate samples; samples x backend cost).
+Everything the schema can say (sizes, ranges, ``oneOf`` 2D/3D allocations,
+plan-or-allocation comparisons, the sample, contact and backend caps of the
+server) it says, and the server enforces exactly that.
 """
 
 from __future__ import annotations
@@ -19,58 +24,50 @@ from collections import Counter, defaultdict
 import pytest
 import schemathesis
 from hypothesis import HealthCheck, settings
+from schemathesis.checks import CHECKS, load_all_checks
 from schemathesis.config import SchemathesisConfig
-from tests_service_helpers import CONTRACT_EXAMPLES, CONTRACT_SEED, make_contract_app
+from tests_service_helpers import (
+    CONTRACT_EXAMPLES,
+    CONTRACT_FULL,
+    CONTRACT_SEEDS,
+    make_contract_app,
+)
 
-from planner.backends import available_backends
+from planner.models import MAX_BACKEND_NAME
+from service.app import shut_down
 
-CONFIG = SchemathesisConfig.from_str(f"""
-seed = {CONTRACT_SEED}
+pytestmark = pytest.mark.xdist_group("service-contract")  # one app per module
+
+load_all_checks()
+ALL_CHECKS = CHECKS.get_all()
+APP = make_contract_app()
+INSTALLED = list(APP.state.backend_names)
+STATUSES: dict[str, Counter] = defaultdict(Counter)
+
+
+def _config(seed: int, coverage: bool) -> SchemathesisConfig:
+    return SchemathesisConfig.from_str(f"""
+seed = {seed}
 
 [generation]
 max-examples = {CONTRACT_EXAMPLES}
+
+[phases.coverage]
+enabled = {str(coverage).lower()}
 
 [checks.positive_data_acceptance]
 expected-statuses = ["2xx", "413", "422"]
 """)
 
-schema = schemathesis.openapi.from_asgi("/openapi.json", make_contract_app(), config=CONFIG)
-STATUSES: dict[str, Counter] = defaultdict(Counter)
-
-
-@schema.parametrize()
-@settings(max_examples=CONTRACT_EXAMPLES, deadline=None,
-          suppress_health_check=list(HealthCheck))
-def test_contract(case):
-    response = case.call_and_validate()
-    STATUSES[case.operation.label][response.status_code] += 1
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _report():
-    yield
-    for label, counts in sorted(STATUSES.items()):
-        print(f"\n{label}: {sum(counts.values())} calls, statuses {dict(sorted(counts.items()))}")
-
-
-# Random strings are almost never installed backend names, so the run above mostly exercises
-# the 422 paths. This second run maps every generated backend name onto an installed one
-# (only strings: a negative case that put a number there stays negative), so schema-valid
-# requests reach the solvers and their responses are checked against the spec too.
-solver_schema = schemathesis.openapi.from_asgi(
-    "/openapi.json", make_contract_app(), config=CONFIG
-).include(method="POST")
-INSTALLED = available_backends()
-
 
 def _installed(name):
-    if not isinstance(name, str):
+    if not isinstance(name, str) or len(name) > MAX_BACKEND_NAME:  # negative data stays so
         return name
     return INSTALLED[zlib.crc32(name.encode("utf-8", "surrogatepass")) % len(INSTALLED)]
 
 
-@solver_schema.hook("map_body")
 def _installed_backends(context, body):
+    """Map generated backend names onto installed ones, so valid requests reach the solvers."""
     for part in (body, body.get("plan") if isinstance(body, dict) else None,
                  body.get("allocation") if isinstance(body, dict) else None):
         if isinstance(part, dict) and "backend" in part:
@@ -83,10 +80,38 @@ def _installed_backends(context, body):
     return body
 
 
-@solver_schema.parametrize()
-@settings(max_examples=CONTRACT_EXAMPLES, deadline=None,
-          suppress_health_check=list(HealthCheck))
-def test_contract_installed_backends(case):
-    response = case.call_and_validate()
-    STATUSES["installed backends: " + case.operation.label][response.status_code] += 1
+def _make_test(seed: int, installed: bool):
+    # The coverage phase (every boundary and negative variant of every field, ~1000 calls
+    # per operation whatever the example count) runs for every seed in `make contract`;
+    # in the suite, for the first seed.
+    coverage = CONTRACT_FULL or seed == CONTRACT_SEEDS[0]
+    schema = schemathesis.openapi.from_asgi("/openapi.json", APP, config=_config(seed, coverage))
+    if installed:
+        # Random strings are almost never installed backend names, so the plain run mostly
+        # exercises the 422 paths; this one maps every generated name (only strings of a
+        # valid length: a negative case that put a number or a long string there stays so) onto an installed one.
+        schema = schema.include(method="POST")
+        schema.hook("map_body")(_installed_backends)
+    label = f"seed {seed}{' installed backends' if installed else ''}: "
 
+    @schema.parametrize()
+    @settings(max_examples=CONTRACT_EXAMPLES, deadline=None,
+              suppress_health_check=list(HealthCheck))
+    def test(case):
+        response = case.call_and_validate(checks=ALL_CHECKS)
+        STATUSES[label + case.operation.label][response.status_code] += 1
+
+    return test
+
+
+for _seed in CONTRACT_SEEDS:
+    globals()[f"test_contract_seed{_seed}"] = _make_test(_seed, installed=False)
+    globals()[f"test_contract_installed_backends_seed{_seed}"] = _make_test(_seed, installed=True)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _report():
+    yield
+    for label, counts in sorted(STATUSES.items()):
+        print(f"\n{label}: {sum(counts.values())} calls, statuses {dict(sorted(counts.items()))}")
+    shut_down(APP)

@@ -8,61 +8,26 @@ matches the in-process one.
 
 from __future__ import annotations
 
-import os
-import socket
 import subprocess
-import sys
-import time
-from pathlib import Path
 
 import httpx
 import numpy as np
 import pytest
+from tests_service_helpers import BIN, serve
 
 import planner
 from planner.models import Plan
 
-BIN = Path(sys.executable).parent
+pytestmark = pytest.mark.xdist_group("service-e2e")  # one server per module
+
 COLUMNS = ("phi1", "phi2", "phi1_dot", "phi2_dot", "phi1_ddot", "phi2_ddot", "f1", "f2", "f_cc",
            "contact1", "contact2", "friction_angle1", "friction_angle2")
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def server():
-    port = _free_port()
-    env = {**os.environ, "ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S": "60"}
-    proc = subprocess.Popen(
-        [str(BIN / "rolling-contacts"), "serve", "--host", "127.0.0.1", "--port", str(port),
-         "--log-level", "warning"],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-    )
-    url = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            if proc.poll() is not None:
-                pytest.fail(f"server exited: {proc.stdout.read().decode()[-2000:]}")
-            try:
-                if httpx.get(f"{url}/readyz", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline:
-                pytest.fail("server not ready after 60 s")
-            time.sleep(0.1)
+    with serve({"ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S": "60"}) as (url, _, _):
         yield url
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
 
 
 def test_paper_plan_same_physics_as_in_process(server, paper_request):
@@ -107,7 +72,6 @@ def test_body_too_large_on_the_wire(server):
 
 def test_simulation_driven_over_http_matches_in_process(server, tmp_path):
     """``rolling-contacts simulate --service URL`` completes, and matches the in-process run."""
-    pytest.importorskip("controller.plan_source")
     out = tmp_path / "http"
     proc = subprocess.run(
         [str(BIN / "rolling-contacts"), "simulate", "--service", server, "--duration", "0.2",

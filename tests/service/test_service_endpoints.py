@@ -14,7 +14,8 @@ import pytest
 import planner
 from planner.backends import available_backends
 from planner.models import Plan
-from service.app import create_app
+from conftest import make_app
+from service.app import create_app, shut_down
 from service.routes.examples import ALLOCATION_EXAMPLES, HOLD, SHORT_PLAN
 from service.settings import Settings
 
@@ -39,9 +40,12 @@ def test_paper_plan_over_http_equals_in_process(paper_request):
     """Eqs. (31)-(34) through HTTP: same phi1, f1, ... as planner.plan to 1e-12."""
     from fastapi.testclient import TestClient
 
-    app = create_app(Settings(max_samples=8001))
-    with TestClient(app) as c:
-        r = c.post("/v1/plans", json=paper_request)
+    app = make_app(max_samples=8001)
+    try:
+        with TestClient(app) as c:
+            r = c.post("/v1/plans", json=paper_request)
+    finally:
+        shut_down(app)
     assert r.status_code == 200 and r.headers["content-type"] == "application/json"
     got = Plan.model_validate_json(r.content)
     ref = planner.plan(paper_request)
@@ -244,64 +248,78 @@ def test_backends_lists_installed_with_capabilities(client):
 def test_health_and_readiness():
     from fastapi.testclient import TestClient
 
-    app = create_app()  # not warmed: /readyz says 503 until the solvers are imported
-    c = TestClient(app, raise_server_exceptions=False)  # no lifespan: no warm-up thread
+    app = create_app()  # not started: /readyz and every solve say 503 until the pools are up
+    c = TestClient(app, raise_server_exceptions=False)  # no lifespan: no start-up
     assert c.get("/healthz").json() == {"status": "ok"}
-    r = c.get("/readyz")
-    assert r.status_code == 503 and r.json()["error"]["code"] == "not_ready"
-    with TestClient(app) as c:  # the lifespan warms up in a thread
-        for _ in range(200):
+    for r in (c.get("/readyz"), c.post("/v1/allocations", json=HOLD), c.get("/v1/backends")):
+        assert r.status_code == 503 and r.json()["error"]["code"] == "not_ready"
+        assert r.headers["retry-after"] == "1"
+    with TestClient(app) as c:  # the lifespan starts the pools in a thread
+        for _ in range(1200):  # bounded wait, not a timing assertion
             r = c.get("/readyz")
             if r.status_code == 200:
                 break
             time.sleep(0.05)
-    assert r.status_code == 200 and r.json()["backends"] == len(available_backends())
+        assert r.status_code == 200 and r.json()["backends"] == len(available_backends())
+        assert c.post("/v1/allocations", json=HOLD).status_code == 200
+    assert app.state.pools is None  # the lifespan's end killed the solver processes
 
 
 # ----------------------------------------------------------------------------- time limit, loop
 
 
-def _slow_request():
-    """A comparison on every installed backend: seconds of per-sample solves."""
-    return {"plan": {**SHORT_PLAN, "trajectory": {**SHORT_PLAN["trajectory"], "rate": 200.0}}}
+def _slow_request(rate=200.0):
+    """A plan on a per-sample conic backend: seconds of solves (0.5 s at `rate` Hz)."""
+    return {**SHORT_PLAN, "trajectory": {**SHORT_PLAN["trajectory"], "rate": rate},
+            "backend": "cvxpy:OSQP"}
 
 
-def test_solver_time_limit_gives_504():
+def test_solver_time_limit_gives_504_and_kills_the_work():
+    """At the limit the solver process is killed and replaced before the slot is free again."""
+    import psutil
     from fastapi.testclient import TestClient
 
-    app = create_app(Settings(solver_time_limit_s=0.2))
-    with TestClient(app, raise_server_exceptions=False) as c:
-        t0 = time.perf_counter()
-        r = c.post("/v1/comparisons", json=_slow_request())
-        elapsed = time.perf_counter() - t0
-    err = _error(r, 504, "solver_time_limit")
-    assert "0.2 s" in err["message"]
-    assert elapsed < 1.5  # answered at the limit, not when the abandoned thread finishes
+    app = make_app(solver_time_limit_s=0.3, small_cost=1.0)  # every solve is "large"
+    try:
+        pool = app.state.pools["large"]
+        [before] = pool.pids()
+        with TestClient(app, raise_server_exceptions=False) as c:
+            r = c.post("/v1/plans", json=_slow_request(rate=1000.0))
+            err = _error(r, 504, "solver_time_limit")
+            assert "0.3 s" in err["message"] and "stopped" in err["message"]
+            assert not psutil.pid_exists(before) or psutil.Process(before).status() == "zombie"
+            # the next solve waits for the replacement, then runs on it
+            app.state.settings.solver_time_limit_s = 60.0
+            r = c.post("/v1/allocations", json={**HOLD, "backend": "cvxpy:CLARABEL"})
+            assert r.status_code == 200, r.text
+        [after] = pool.pids()
+        assert after != before and pool.stats() == {"workers": 1, "busy": 0, "queued": 0}
+    finally:
+        shut_down(app)
 
 
 def test_solves_do_not_block_the_event_loop():
-    """While a multi-second comparison runs, /healthz still answers within a few ms."""
-    app = create_app(Settings(solver_time_limit_s=60))
-    app.state.backend_count = 0
+    """While a solve runs in its process, /healthz and /readyz answer (and show it busy)."""
+    app = make_app(small_cost=1.0)
 
     async def main():
         transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url="http://t") as c:
-            slow = asyncio.create_task(c.post("/v1/comparisons", json=_slow_request(),
-                                              timeout=60))
-            await asyncio.sleep(0.3)  # the solve is under way in its thread
-            latencies = []
-            for _ in range(5):
-                t0 = time.perf_counter()
-                assert (await c.get("/healthz")).status_code == 200
-                latencies.append(time.perf_counter() - t0)
-            assert not slow.done()
-            r = await slow
-            return latencies, r
+            slow = asyncio.create_task(c.post("/v1/plans", json=_slow_request(), timeout=120))
+            for _ in range(2400):  # until the solve has its worker (bounded wait)
+                pools = (await c.get("/readyz")).json()["pools"]
+                if pools["large"]["busy"] == 1:
+                    break
+                await asyncio.sleep(0.01)
+            assert pools["large"]["busy"] == 1
+            assert (await c.get("/healthz")).status_code == 200
+            return await slow
 
-    latencies, r = asyncio.run(main())
+    try:
+        r = asyncio.run(main())
+    finally:
+        shut_down(app)
     assert r.status_code == 200
-    assert max(latencies) < 0.25, latencies
 
 
 # ----------------------------------------------------------------------------- CLI

@@ -1,0 +1,245 @@
+"""Solver processes, one pool per cost class, killed and replaced when a solve must stop.
+
+Python threads cannot be stopped, so a solve runs in a worker *process*
+(:mod:`service.worker`). A request holds one worker for as long as the work
+runs: when it answers, the worker goes back to the pool; at the time limit,
+or when the client goes away, the worker is killed (``SIGKILL``), reaped, and
+a fresh one is forked in its place before the slot is given out again. The
+slot is therefore held until the work has really ended, and the memory and CPU
+of an abandoned solve go back to the system at once.
+
+Each pool has a bounded FIFO queue of waiting requests; when it is full the
+request is refused at once (:class:`QueueFull`, answered 503 with
+``Retry-After``). Small and large requests (by estimated cost) have separate
+pools, so cheap requests never wait behind expensive ones; the large pool's
+processes also run at a lower CPU priority (``nice``).
+
+Workers fork from a ``multiprocessing`` forkserver that has preloaded the
+solver packages, so a replacement is ready in milliseconds and the server's
+own process never imports a solver.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import logging
+import multiprocessing
+import os
+import signal
+import threading
+from multiprocessing.connection import Connection
+from typing import Any
+
+log = logging.getLogger("service")
+
+_CTX = multiprocessing.get_context("forkserver")
+_CTX.set_forkserver_preload(["service.worker"])
+# One BLAS thread per solver process: the pools are the parallelism.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+
+class QueueFull(Exception):
+    """The pool's queue is full."""
+
+
+class WorkerDied(Exception):
+    """The solver process ended without an answer (killed by the OS, crashed)."""
+
+
+class Stopped(Exception):
+    """The pool is shut down."""
+
+
+class Worker:
+    """One solver process and the server's end of its pipe."""
+
+    def __init__(self, pool: str, nice: int, memory_bytes: int):
+        from service import worker_entry
+
+        self.conn, child = _CTX.Pipe(duplex=True)
+        self.proc = _CTX.Process(target=worker_entry.main, args=(child, nice, memory_bytes),
+                                 name=f"rolling-contacts-solver-{pool}", daemon=True)
+        self.proc.start()
+        child.close()
+        self.backends: list[dict[str, Any]] | None = None
+
+    @property
+    def pid(self) -> int:
+        """The process id."""
+        return self.proc.pid or 0
+
+    def wait_ready(self) -> list[dict[str, Any]]:
+        """Block until the worker has started; return its backend descriptions."""
+        kind, backends = self.conn.recv()
+        assert kind == "ready"
+        self.backends = backends
+        return backends
+
+    async def call(self, job: str, request: Any) -> tuple:
+        """Send a job and wait, without blocking the event loop, for the answer."""
+        loop = asyncio.get_running_loop()
+        self.conn.send((job, request))
+        readable = loop.create_future()
+        fd = self.conn.fileno()
+        loop.add_reader(fd, lambda: readable.done() or readable.set_result(None))
+        try:
+            await readable
+        finally:
+            loop.remove_reader(fd)
+        os.set_blocking(fd, True)  # uvloop's add_reader makes it non-blocking
+        try:
+            return self.conn.recv()
+        except (EOFError, OSError):
+            raise WorkerDied(f"solver process {self.pid} ended with code "
+                             f"{self.proc.exitcode}") from None
+
+    def kill(self) -> None:
+        """SIGKILL the process (idempotent)."""
+        if self.proc.exitcode is None:
+            try:
+                os.kill(self.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+    async def reap(self) -> None:
+        """Wait, without blocking the loop, until the killed process has gone."""
+        loop = asyncio.get_running_loop()
+        gone = loop.create_future()
+        fd = self.proc.sentinel
+        loop.add_reader(fd, lambda: gone.done() or gone.set_result(None))
+        try:
+            if self.proc.exitcode is None:
+                await gone
+        finally:
+            loop.remove_reader(fd)
+        self.proc.join()
+        self.conn.close()
+
+
+class Pool:
+    """``size`` workers of one cost class and a FIFO queue of at most ``queue`` requests."""
+
+    def __init__(self, name: str, size: int, queue: int, nice: int = 0, memory_bytes: int = 0):
+        self.name, self.size, self.queue = name, size, queue
+        self.nice, self.memory_bytes = nice, memory_bytes
+        self._lock = threading.Lock()
+        self._idle: list[Worker] = []
+        self._waiters: collections.deque[tuple[asyncio.AbstractEventLoop, asyncio.Future]] = (
+            collections.deque())
+        self.workers: set[Worker] = set()
+        self.busy = 0
+        self.stopped = False
+
+    # ------------------------------------------------------------------ life cycle
+
+    def _new_worker(self) -> Worker:
+        w = Worker(self.name, self.nice, self.memory_bytes)
+        w.wait_ready()
+        return w
+
+    def start(self) -> list[dict[str, Any]]:
+        """Start the workers (blocking: call it off the event loop); their backends."""
+        started = [Worker(self.name, self.nice, self.memory_bytes) for _ in range(self.size)]
+        backends = [w.wait_ready() for w in started][0]
+        with self._lock:
+            self.workers.update(started)
+            self._idle.extend(started)
+        return backends
+
+    def stop(self) -> None:
+        """Kill every worker and refuse every waiter."""
+        with self._lock:
+            self.stopped = True
+            workers, self._idle = list(self.workers), []
+            waiters, self._waiters = list(self._waiters), collections.deque()
+        for loop, fut in waiters:
+            loop.call_soon_threadsafe(_fail, fut, Stopped())
+        for w in workers:
+            w.kill()
+        for w in workers:
+            w.proc.join(timeout=5)
+            w.conn.close()
+
+    def pids(self) -> list[int]:
+        """Process ids of the current workers."""
+        with self._lock:
+            return sorted(w.pid for w in self.workers)
+
+    # ------------------------------------------------------------------ slots
+
+    async def acquire(self) -> Worker:
+        """An idle worker, waiting in FIFO order; :class:`QueueFull` if the queue is full."""
+        loop = asyncio.get_running_loop()
+        with self._lock:
+            if self.stopped:
+                raise Stopped()
+            if self._idle and not self._waiters:
+                self.busy += 1
+                return self._idle.pop()
+            if len(self._waiters) >= self.queue:
+                raise QueueFull()
+            fut: asyncio.Future = loop.create_future()
+            self._waiters.append((loop, fut))
+        try:
+            return await fut
+        except BaseException:
+            with self._lock:
+                try:
+                    self._waiters.remove((loop, fut))
+                    handed = None
+                except ValueError:  # already handed a worker, or failed
+                    handed = fut.result() if fut.done() and not fut.cancelled() \
+                        and fut.exception() is None else None
+            if handed is not None:
+                self.release(handed)
+            raise
+
+    def release(self, worker: Worker) -> None:
+        """Give a healthy worker to the next waiter, or back to the idle list."""
+        with self._lock:
+            if self.stopped:
+                worker.kill()
+                return
+            while self._waiters:
+                loop, fut = self._waiters.popleft()
+                if not fut.done():
+                    loop.call_soon_threadsafe(_hand, fut, worker, self)
+                    return
+            self.busy -= 1
+            self._idle.append(worker)
+
+    async def replace(self, worker: Worker) -> None:
+        """Kill ``worker``, wait until it has gone, then fork a replacement and release it.
+
+        The caller's slot stays taken until the replacement is ready.
+        """
+        worker.kill()
+        await worker.reap()
+        with self._lock:
+            self.workers.discard(worker)
+            if self.stopped:
+                return
+        fresh = await asyncio.to_thread(self._new_worker)
+        with self._lock:
+            self.workers.add(fresh)
+        self.release(fresh)
+
+    def stats(self) -> dict[str, int]:
+        """Workers, busy workers and waiting requests."""
+        with self._lock:
+            return {"workers": len(self.workers), "busy": self.busy,
+                    "queued": len(self._waiters)}
+
+
+def _hand(fut: asyncio.Future, worker: Worker, pool: Pool) -> None:
+    if fut.done():  # cancelled meanwhile: pass the worker on
+        pool.release(worker)
+    else:
+        fut.set_result(worker)
+
+
+def _fail(fut: asyncio.Future, exc: BaseException) -> None:
+    if not fut.done():
+        fut.set_exception(exc)

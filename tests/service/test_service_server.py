@@ -1,0 +1,250 @@
+"""The real server (``rolling-contacts serve``, uvicorn) under abuse, measured with psutil.
+
+Work that really stops (504 and abandoned requests kill the solver process; the
+server's threads, memory and CPU go back to idle), the bounded queue (503 with
+Retry-After) with separate capacity for small requests, the connection layer
+(header and body timeouts, header size limit, 500 with ``Connection: close``),
+request ids in responses and logs, offline docs in headless chromium, and a
+graceful SIGTERM with exit status 0. No assertion here is about wall-clock
+time: waits are bounded loops on observable state.
+"""
+
+from __future__ import annotations
+
+import signal
+import socket
+import threading
+import time
+
+import httpx
+import psutil
+import pytest
+from tests_service_helpers import serve
+
+from service.routes.examples import HOLD, PAPER_PLAN
+from tests.browser import dump_dom, screenshot
+
+pytestmark = pytest.mark.xdist_group("service-server")  # one server per module
+
+ENV = {
+    "ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S": "3",
+    "ROLLING_CONTACTS_HEADER_TIMEOUT_S": "1",
+    "ROLLING_CONTACTS_BODY_TIMEOUT_S": "1",
+    "ROLLING_CONTACTS_MAX_HEADER_BYTES": "4096",
+    "ROLLING_CONTACTS_LARGE_QUEUE": "1",
+    "ROLLING_CONTACTS_SHUTDOWN_TIMEOUT_S": "2",
+}
+# The paper's 8001 samples on a per-sample conic backend: about 20 s of solving, so "large".
+SLOW = {**PAPER_PLAN, "backend": "cvxpy:ECOS"}
+
+
+@pytest.fixture(scope="module")
+def server():
+    with serve(ENV, log_level="info") as (url, proc, log):
+        yield url, psutil.Process(proc.pid), log
+
+
+def _workers(server_proc: psutil.Process) -> dict[str, list[psutil.Process]]:
+    """The solver processes by pool: the large pool's run at nice 10."""
+    out: dict[str, list[psutil.Process]] = {"small": [], "large": []}
+    for fs in server_proc.children():  # the workers are the children of the forkserver
+        if "forkserver" not in " ".join(fs.cmdline()):
+            continue
+        for p in fs.children():
+            try:
+                if p.status() != psutil.STATUS_ZOMBIE:
+                    out["large" if p.nice() >= 10 else "small"].append(p)
+            except psutil.NoSuchProcess:
+                continue
+    return out
+
+
+def _pools(url: str) -> dict:
+    return httpx.get(f"{url}/readyz", timeout=10).json()["pools"]
+
+
+def _wait(predicate, what: str, tries: int = 600):
+    for _ in range(tries):  # bounded wait on state, not a timing assertion
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"never happened: {what}")
+
+
+def _idle_figures(server_proc: psutil.Process) -> tuple[int, float, float]:
+    """(server threads, RSS of server and solver processes [MB], CPU seconds in 0.5 s)."""
+    procs = [server_proc, *server_proc.children(recursive=True)]
+    rss = sum(p.memory_info().rss for p in procs) / 1e6
+    cpu0 = sum(sum(p.cpu_times()[:2]) for p in procs)
+    time.sleep(0.5)
+    cpu1 = sum(sum(p.cpu_times()[:2]) for p in procs if p.is_running())
+    return server_proc.num_threads(), rss, cpu1 - cpu0
+
+
+def _post_in_thread(url: str, body: dict, timeout: float = 60, client=None) -> dict:
+    out: dict = {}
+
+    def go():
+        try:
+            out["r"] = (client or httpx).post(f"{url}/v1/plans", json=body, timeout=timeout)
+        except httpx.HTTPError as exc:
+            out["exc"] = exc
+
+    out["thread"] = threading.Thread(target=go, daemon=True)
+    out["thread"].start()
+    return out
+
+
+def test_504_kills_the_solver_and_the_server_returns_to_idle(server):
+    url, proc, _ = server
+    threads0, rss0, _ = _idle_figures(proc)
+    [old] = _workers(proc)["large"]
+    r = httpx.post(f"{url}/v1/plans", json=SLOW, timeout=60)
+    assert r.status_code == 504 and r.json()["error"]["code"] == "solver_time_limit"
+    assert not old.is_running() or old.status() == psutil.STATUS_ZOMBIE  # gone before the 504
+    _wait(lambda: _pools(url)["large"]["busy"] == 0, "replacement worker ready")
+    [new] = _workers(proc)["large"]
+    assert new.pid != old.pid
+    threads1, rss1, cpu1 = _idle_figures(proc)
+    assert threads1 <= threads0 + 1, (threads0, threads1)
+    assert rss1 < rss0 + 100, (rss0, rss1)  # MB: the killed solve's memory is back
+    assert cpu1 < 0.25, cpu1  # CPU seconds used by all processes in 0.5 s: idle
+
+
+def test_abandoned_request_stops_its_work(server):
+    url, proc, _ = server
+    [old] = _workers(proc)["large"]
+    with pytest.raises(httpx.ReadTimeout):  # the client gives up and closes the connection
+        httpx.post(f"{url}/v1/plans", json=SLOW, timeout=1.0)
+    _wait(lambda: not old.is_running() or old.status() == psutil.STATUS_ZOMBIE,
+          "the abandoned solve's process killed")
+    _wait(lambda: _pools(url)["large"] == {"workers": 1, "busy": 0, "queued": 0},
+          "replacement worker ready")
+    _, _, cpu = _idle_figures(proc)
+    assert cpu < 0.25, cpu
+
+
+def test_full_queue_is_503_and_small_requests_still_run(server):
+    url, _, _ = server
+    first = _post_in_thread(url, SLOW)
+    _wait(lambda: _pools(url)["large"]["busy"] == 1, "first large request running")
+    second = _post_in_thread(url, SLOW)
+    _wait(lambda: _pools(url)["large"]["queued"] == 1, "second large request queued")
+    r = httpx.post(f"{url}/v1/plans", json=SLOW, timeout=60)
+    assert r.status_code == 503, r.text
+    assert r.json()["error"]["code"] == "overloaded" and int(r.headers["retry-after"]) >= 1
+    assert "ROLLING_CONTACTS_LARGE_QUEUE" in r.json()["error"]["message"]
+    # small requests have their own process: answered while the large pool is saturated
+    for _ in range(5):
+        assert httpx.post(f"{url}/v1/allocations", json=HOLD, timeout=60).status_code == 200
+    assert _pools(url)["large"]["queued"] == 1
+    for job in (first, second):
+        job["thread"].join(120)
+        assert job["r"].status_code == 504  # both stopped at the limit (queue time included)
+
+
+def test_500_says_connection_close_and_the_client_carries_on(server):
+    """A solver process killed from outside (as by the OOM killer): 500 with Connection: close;
+    the keep-alive client then opens a new connection instead of meeting a reset."""
+    url, proc, _ = server
+    with httpx.Client(timeout=60) as client:
+        assert client.get(f"{url}/healthz").status_code == 200  # a pooled connection
+        job = _post_in_thread(url, SLOW, client=client)
+        _wait(lambda: _pools(url)["large"]["busy"] == 1, "large request running")
+        [victim] = _workers(proc)["large"]
+        victim.send_signal(signal.SIGKILL)
+        job["thread"].join(60)
+        r = job["r"]
+        assert r.status_code == 500 and r.json()["error"]["code"] == "internal_error"
+        assert r.headers["connection"] == "close"
+        assert client.post(f"{url}/v1/allocations", json=HOLD).status_code == 200
+    _wait(lambda: _pools(url)["large"] == {"workers": 1, "busy": 0, "queued": 0},
+          "replacement worker ready")
+
+
+def _raw(url: str) -> socket.socket:
+    host, port = url.removeprefix("http://").split(":")
+    s = socket.create_connection((host, int(port)), timeout=30)
+    return s
+
+
+def _read_all(s: socket.socket) -> bytes:
+    chunks = []
+    while True:
+        chunk = s.recv(65536)
+        if not chunk:
+            return b"".join(chunks)
+        chunks.append(chunk)
+
+
+def test_slow_headers_get_408_and_the_connection_closed(server):
+    url, _, _ = server
+    with _raw(url) as s:
+        s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n")  # ... and never the blank line
+        reply = _read_all(s)  # returns once the server has closed the connection
+    assert reply.startswith(b"HTTP/1.1 408"), reply[:200]
+
+
+def test_oversized_headers_get_431(server):
+    url, _, _ = server
+    with _raw(url) as s:
+        s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Big: " + b"a" * 8000 + b"\r\n\r\n")
+        reply = _read_all(s)
+    assert reply.startswith(b"HTTP/1.1 431"), reply[:200]
+    assert b"4096" in reply
+
+
+def test_stalled_body_gets_408(server):
+    url, _, _ = server
+    with _raw(url) as s:
+        s.sendall(b"POST /v1/allocations HTTP/1.1\r\nHost: x\r\nContent-Type: application/json"
+                  b"\r\nContent-Length: 1000\r\n\r\n{\"contacts\": [")
+        reply = _read_all(s)
+    assert reply.startswith(b"HTTP/1.1 408"), reply[:200]
+    assert b"request_timeout" in reply and b"connection: close" in reply.lower()
+
+
+def test_request_id_on_every_response_and_in_the_log(server):
+    url, _, log = server
+    r = httpx.get(f"{url}/v2/nothing", headers={"X-Request-ID": "issue9-test-42"}, timeout=10)
+    assert r.status_code == 404 and r.headers["x-request-id"] == "issue9-test-42"
+    for path in ("/healthz", "/readyz", "/v1/backends", "/openapi.json", "/docs"):
+        r = httpx.get(f"{url}{path}", timeout=10)
+        assert len(r.headers["x-request-id"]) == 32  # generated
+        assert r.headers["x-content-type-options"] == "nosniff"
+        assert r.headers["x-frame-options"] == "DENY"
+        assert "frame-ancestors 'none'" in r.headers["content-security-policy"]
+    bad = httpx.get(f"{url}/healthz", headers={"X-Request-ID": "no spaces; " + "x" * 100})
+    assert bad.headers["x-request-id"] != "no spaces; " + "x" * 100
+    _wait(lambda: "[issue9-test-42]" in log.read_text(), "request id in the log")
+    line = next(x for x in log.read_text().splitlines() if "[issue9-test-42]" in x)
+    assert "GET /v2/nothing 404" in line
+
+
+def test_docs_render_offline_in_headless_chromium(server, tmp_path):
+    """Swagger UI and ReDoc come from the server itself (CSP forbids any other origin)."""
+    url, _, _ = server
+    page = httpx.get(f"{url}/docs", timeout=10).text
+    assert "cdn" not in page and "https://" not in page
+    dom = dump_dom(f"{url}/docs")
+    assert "swagger-ui" in dom and "createPlan" in dom or "/v1/plans" in dom, dom[-2000:]
+    assert "opblock" in dom  # the operations were rendered from /openapi.json
+    dom = dump_dom(f"{url}/redoc")
+    assert "Allocate contact forces" in dom, dom[-2000:]
+    png = screenshot(f"{url}/docs", tmp_path / "docs.png")
+    assert png.stat().st_size > 20_000  # a rendered page, not a blank one
+
+
+def test_sigterm_is_graceful_and_exits_0():
+    env = {**ENV, "ROLLING_CONTACTS_SHUTDOWN_TIMEOUT_S": "1"}
+    with serve(env) as (url, proc, log):
+        server_proc = psutil.Process(proc.pid)
+        children = server_proc.children(recursive=True)
+        job = _post_in_thread(url, SLOW)  # in flight when SIGTERM comes
+        _wait(lambda: _pools(url)["large"]["busy"] == 1, "large request running")
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=60) == 0, log.read_text()[-3000:]
+        job["thread"].join(60)
+    gone = psutil.wait_procs(children, timeout=10)[1]
+    assert gone == [], f"solver processes left behind: {gone}"
