@@ -31,6 +31,7 @@ Prints ratios measured side by side; never fails on a slow machine.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import socket
@@ -175,30 +176,24 @@ class Server:
 
         out = [self.ps]
         for p in self.ps.children(recursive=True):
-            try:
+            with contextlib.suppress(psutil.NoSuchProcess):
                 if p.status() != psutil.STATUS_ZOMBIE:
                     out.append(p)
-            except psutil.NoSuchProcess:
-                pass
         return out
 
     def rss_mb(self) -> float:
         total = 0
         for p in self.procs():
-            try:
+            with contextlib.suppress(Exception):  # gone meanwhile
                 total += p.memory_info().rss
-            except Exception:  # noqa: BLE001 - gone meanwhile
-                pass
         return total / 1e6
 
     def cpu_s(self) -> float:
         total = 0.0
         for p in self.procs():
-            try:
+            with contextlib.suppress(Exception):  # gone meanwhile
                 t = p.cpu_times()
                 total += t.user + t.system
-            except Exception:  # noqa: BLE001
-                pass
         return total
 
     def threads(self) -> int:
@@ -222,7 +217,7 @@ def _pct(values: list[float], q: float) -> float:
     if not values:
         return float("nan")
     v = sorted(values)
-    return v[min(len(v) - 1, int(round(q / 100 * (len(v) - 1))))]
+    return v[min(len(v) - 1, round(q / 100 * (len(v) - 1)))]
 
 
 def _load(url: str, clients: int, total: int, body: dict, path: str = "/v1/allocations"):
@@ -405,11 +400,9 @@ def scenario_failures(args) -> None:
         closed = 0
         for s in socks:
             s.settimeout(max(0.1, 45 - (time.perf_counter() - t0)))
-            try:
-                data = s.recv(100)
-                closed += 1 if data or True else 0
-            except (TimeoutError, OSError):
-                pass
+            with contextlib.suppress(TimeoutError, OSError):
+                s.recv(100)  # an answer, or b"" when the server closed the connection
+                closed += 1
             s.close()
         print(f"20 slow-header + 20 stalled 8 MB-body connections: RSS {rss_stalled:.0f} MB "
               f"while held; {closed} of 40 answered/closed by the server within "

@@ -59,7 +59,7 @@ def _version() -> str:
 
 
 def make_pools(settings: Settings) -> dict[str, Pool]:
-    """The small and the large pool (not started)."""
+    """Build the small and the large pool (not started)."""
     return {
         "small": Pool("small", settings.small_workers, settings.small_queue, nice=0,
                       memory_bytes=settings.worker_memory_bytes),
@@ -75,7 +75,7 @@ def warm_up(app: FastAPI) -> None:
         if state.ready:
             return
         pools = make_pools(state.settings)
-        found = [pool.start() for pool in pools.values()][0]
+        found, _ = (pool.start() for pool in pools.values())
         state.pools, state.backends = pools, found
         state.backend_names = [b["name"] for b in found]
         state.ready = True

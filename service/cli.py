@@ -52,9 +52,8 @@ def cmd_serve(args) -> int:
     if workers > 1:  # workers re-import the app by name, each with its settings from the env
         config = uvicorn.Config("service.app:app", host=host, port=port, workers=workers,
                                 **options)
-        server = GracefulServer(config)
         sock = config.bind_socket()
-        Multiprocess(config, target=server.run, sockets=[sock]).run()
+        Multiprocess(config, sockets=[sock]).run()  # exits 0 after SIGTERM
     else:
         from service.app import create_app
 
@@ -71,7 +70,8 @@ class GracefulServer(uvicorn.Server):
     """
 
     @contextlib.contextmanager
-    def capture_signals(self):  # noqa: D102
+    def capture_signals(self):
+        """Handle SIGINT/SIGTERM as uvicorn does, without re-raising them afterwards."""
         if threading.current_thread() is not threading.main_thread():
             yield
             return

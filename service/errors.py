@@ -116,7 +116,7 @@ def clip(text: str | None, limit: int = MAX_ECHO) -> str | None:
 def error_response(status: int, code: str, message: str, field: str | None = None,
                    details: list[dict] | None = None, headers: dict[str, str] | None = None
                    ) -> JSONResponse:
-    """A response in the one error shape; strings from the request are clipped."""
+    """Build a response in the one error shape; strings from the request are clipped."""
     details = [{**d, "field": clip(d.get("field")),
                 "message": clip(d.get("message"), MAX_MESSAGE)} for d in (details or [])[:20]]
     body = {"error": {"code": code, "message": clip(message, MAX_MESSAGE), "field": clip(field),
@@ -161,7 +161,7 @@ _FRIENDLY = {
 
 
 def _is_union_label(part: str) -> bool:
-    """pydantic names the union member that failed ("list[float]", "constrained-float")."""
+    """Pydantic names the union member that failed ("list[float]", "constrained-float")."""
     return "[" in part or part.startswith(("constrained-", "function-")) or part in (
         "float", "int", "str", "bool", "list", "dict", "tuple", "none")
 
@@ -198,6 +198,7 @@ def _detail(err: dict) -> dict:
 
 
 def validation_response(errors: list[dict]) -> JSONResponse:
+    """Answer pydantic validation errors: 422 naming the first field, all in ``details``."""
     details = [_detail(e) for e in errors] or [
         {"field": None, "type": "invalid", "message": "invalid request"}]
     first = details[0]
@@ -271,7 +272,7 @@ def planner_error_fields(exc: PlannerError) -> tuple[int, str, str, str | None]:
 
 
 def fields_response(status: int, code: str, message: str, field: str | None) -> JSONResponse:
-    """The error response of :func:`planner_error_fields`' answer."""
+    """Build the error response of a :func:`planner_error_fields` answer."""
     if status >= 500:
         log.error("%s: %s", code, message)
     kind = {"invalid_input": "problem_error"}.get(code, code)
@@ -280,5 +281,5 @@ def fields_response(status: int, code: str, message: str, field: str | None) -> 
 
 
 def planner_error_response(exc: PlannerError) -> JSONResponse:
-    """The HTTP answer to a planner error raised in the server process."""
+    """Answer a planner error raised in the server process."""
     return fields_response(*planner_error_fields(exc))

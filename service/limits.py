@@ -127,6 +127,7 @@ def admit_comparison(req: ComparisonRequest, settings: Settings,
         check_cost(n, run, settings, "plan.trajectory" if req.backends else "backends")
         cost = n * sum(backend_cost(b) for b in run)
     else:
+        assert req.allocation is not None  # the model's validator: exactly one of the two
         k = check_contacts(req.allocation, settings, "allocation.contacts")
         cost = check_cost(k / 2, run, settings, "allocation.contacts")
     return cost_class(cost, settings)

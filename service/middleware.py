@@ -52,7 +52,8 @@ SECURITY_HEADERS = [
 class RequestIdFilter(logging.Filter):
     """Adds ``record.request_id`` (``-`` outside a request) to every log record."""
 
-    def filter(self, record: logging.LogRecord) -> bool:  # noqa: D102
+    def filter(self, record: logging.LogRecord) -> bool:
+        """Set ``record.request_id``; keep the record."""
         record.request_id = request_id.get()
         return True
 
@@ -63,7 +64,8 @@ class RequestContext:
     def __init__(self, app: ASGIApp):
         self.app = app
 
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:  # noqa: D102
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        """Serve one request with an id, headers, a log line and a last-resort 500."""
         if scope["type"] != "http":
             return await self.app(scope, receive, send)
         rid = ""
@@ -113,7 +115,8 @@ class BodyLimit:
         self.max_body_bytes = max_body_bytes
         self.timeout_s = timeout_s
 
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:  # noqa: D102
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        """Read the body within the limits, then pass it on to the app."""
         if scope["type"] != "http" or scope["method"] in ("GET", "HEAD", "OPTIONS"):
             return await self.app(scope, receive, send)
         for name, value in scope.get("headers", ()):

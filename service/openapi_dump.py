@@ -17,7 +17,7 @@ DEFAULT_PATH = Path(__file__).resolve().parent.parent / "openapi" / "openapi.jso
 
 
 def render() -> str:
-    """The OpenAPI document of an app with the default settings, as committed."""
+    """Render the OpenAPI document of an app with the default settings, as committed."""
     from service.app import create_app
     from service.settings import default_settings
 

@@ -28,7 +28,6 @@ import multiprocessing
 import os
 import signal
 import threading
-from multiprocessing.connection import Connection
 from typing import Any
 
 log = logging.getLogger("service")
@@ -83,7 +82,7 @@ class Worker:
         self.conn.send((job, request))
         readable = loop.create_future()
         fd = self.conn.fileno()
-        loop.add_reader(fd, lambda: readable.done() or readable.set_result(None))
+        loop.add_reader(fd, _resolve, readable)
         try:
             await readable
         finally:
@@ -108,7 +107,7 @@ class Worker:
         loop = asyncio.get_running_loop()
         gone = loop.create_future()
         fd = self.proc.sentinel
-        loop.add_reader(fd, lambda: gone.done() or gone.set_result(None))
+        loop.add_reader(fd, _resolve, gone)
         try:
             if self.proc.exitcode is None:
                 await gone
@@ -142,11 +141,11 @@ class Pool:
     def start(self) -> list[dict[str, Any]]:
         """Start the workers (blocking: call it off the event loop); their backends."""
         started = [Worker(self.name, self.nice, self.memory_bytes) for _ in range(self.size)]
-        backends = [w.wait_ready() for w in started][0]
+        backends = [w.wait_ready() for w in started]
         with self._lock:
             self.workers.update(started)
             self._idle.extend(started)
-        return backends
+        return backends[0]
 
     def stop(self) -> None:
         """Kill every worker and refuse every waiter."""
@@ -170,7 +169,7 @@ class Pool:
     # ------------------------------------------------------------------ slots
 
     async def acquire(self) -> Worker:
-        """An idle worker, waiting in FIFO order; :class:`QueueFull` if the queue is full."""
+        """Take an idle worker, waiting in FIFO order; :class:`QueueFull` if the queue is full."""
         loop = asyncio.get_running_loop()
         with self._lock:
             if self.stopped:
@@ -238,6 +237,11 @@ def _hand(fut: asyncio.Future, worker: Worker, pool: Pool) -> None:
         pool.release(worker)
     else:
         fut.set_result(worker)
+
+
+def _resolve(fut: asyncio.Future) -> None:
+    if not fut.done():
+        fut.set_result(None)
 
 
 def _fail(fut: asyncio.Future, exc: BaseException) -> None:

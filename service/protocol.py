@@ -72,7 +72,7 @@ class GuardedHttpToolsProtocol(HttpToolsProtocol):
         super().connection_lost(exc)
 
     def on_message_begin(self) -> None:
-        """A new request on this connection: its headers have their own deadline."""
+        """Start the header deadline of a new request on this connection."""
         super().on_message_begin()
         if self._header_timer is None:
             self._arm()
@@ -99,7 +99,7 @@ class GuardedHttpToolsProtocol(HttpToolsProtocol):
         super().on_headers_complete()
 
     def send_400_response(self, msg: str) -> None:
-        """A parse error; 431 if it was our size limit."""
+        """Answer a parse error: 431 if it was the size limit, else uvicorn's 400."""
         if self._too_large:
             self._disarm()
             self.transport.write(_plain(
@@ -112,12 +112,12 @@ class GuardedHttpToolsProtocol(HttpToolsProtocol):
 
 
 def protocol_for(settings: Settings) -> type[GuardedHttpToolsProtocol]:
-    """The protocol class with ``settings`` (for a server started in this process)."""
+    """Make the protocol class with ``settings`` (for a server started in this process)."""
     return type("GuardedHttpToolsProtocol", (GuardedHttpToolsProtocol,), {"settings": settings})
 
 
 def uvicorn_options(settings: Settings, log_level: str = "info") -> dict[str, Any]:
-    """uvicorn options for the connection layer from ``settings``."""
+    """Uvicorn options for the connection layer from ``settings``."""
     return {
         "http": protocol_for(settings) if settings is not env_settings() else
         GuardedHttpToolsProtocol,
@@ -131,7 +131,7 @@ def uvicorn_options(settings: Settings, log_level: str = "info") -> dict[str, An
 
 
 def log_config(level: str = "info") -> dict[str, Any]:
-    """uvicorn's logging config plus the service's loggers, with the request id."""
+    """Uvicorn's logging config plus the service's loggers, with the request id."""
     from uvicorn.config import LOGGING_CONFIG
 
     cfg: dict[str, Any] = {**LOGGING_CONFIG}

@@ -38,49 +38,49 @@ class Settings(BaseSettings):
 
     model_config = SettingsConfigDict(env_prefix="ROLLING_CONTACTS_", extra="ignore")
 
-    host: str = Field("127.0.0.1", description="Interface to bind.")
-    port: int = Field(8000, ge=0, le=65535, description="TCP port to bind.")
-    workers: int = Field(1, ge=1, description="uvicorn worker processes.")
-    max_body_bytes: int = Field(8 * 1024 * 1024, gt=0, description="Largest request body [bytes].")
+    host: str = Field(default="127.0.0.1", description="Interface to bind.")
+    port: int = Field(default=8000, ge=0, le=65535, description="TCP port to bind.")
+    workers: int = Field(default=1, ge=1, description="uvicorn worker processes.")
+    max_body_bytes: int = Field(default=8 * 1024 * 1024, gt=0, description="Largest request body [bytes].")
     max_samples: int = Field(
-        50_001, ge=6, description="Most trajectory samples in one plan (8 s at 1 kHz is 8001)."
+        default=50_001, ge=6, description="Most trajectory samples in one plan (8 s at 1 kHz is 8001)."
     )
-    max_contacts: int = Field(64, ge=2, le=1000, description="Most contacts in one allocation.")
+    max_contacts: int = Field(default=64, ge=2, le=1000, description="Most contacts in one allocation.")
     max_comparison_backends: int = Field(
-        16, ge=1, le=64, description="Most backends in one comparison."
+        default=16, ge=1, le=64, description="Most backends in one comparison."
     )
     max_cost: float = Field(
-        40e6, gt=0, description="Most estimated work of one request [us]: samples x backend cost."
+        default=40e6, gt=0, description="Most estimated work of one request [us]: samples x backend cost."
     )
     small_cost: float = Field(
-        2e6, gt=0, description="Requests estimated at most this [us] run in the small pool."
+        default=2e6, gt=0, description="Requests estimated at most this [us] run in the small pool."
     )
     solver_time_limit_s: float = Field(
-        60.0, gt=0, description="Limit of one plan, allocation or comparison, queue included [s]."
+        default=60.0, gt=0, description="Limit of one plan, allocation or comparison, queue included [s]."
     )
-    small_workers: int = Field(1, ge=1, description="Solver processes for small requests.")
-    large_workers: int = Field(1, ge=1, description="Solver processes for large requests.")
-    small_queue: int = Field(32, ge=0, description="Small requests that may wait for a process.")
-    large_queue: int = Field(2, ge=0, description="Large requests that may wait for a process.")
+    small_workers: int = Field(default=1, ge=1, description="Solver processes for small requests.")
+    large_workers: int = Field(default=1, ge=1, description="Solver processes for large requests.")
+    small_queue: int = Field(default=32, ge=0, description="Small requests that may wait for a process.")
+    large_queue: int = Field(default=2, ge=0, description="Large requests that may wait for a process.")
     worker_memory_bytes: int = Field(
-        4 * 1024**3, ge=0, description="Address-space limit of a solver process (0: none)."
+        default=4 * 1024**3, ge=0, description="Address-space limit of a solver process (0: none)."
     )
-    header_timeout_s: float = Field(10.0, gt=0, description="Time to send the headers [s].")
-    body_timeout_s: float = Field(30.0, gt=0, description="Time to send the body [s].")
-    max_header_bytes: int = Field(16384, ge=1024, description="Largest request head [bytes].")
-    keep_alive_s: float = Field(5.0, gt=0, description="Idle keep-alive timeout [s].")
-    max_connections: int = Field(256, ge=1, description="Connections at once per worker.")
+    header_timeout_s: float = Field(default=10.0, gt=0, description="Time to send the headers [s].")
+    body_timeout_s: float = Field(default=30.0, gt=0, description="Time to send the body [s].")
+    max_header_bytes: int = Field(default=16384, ge=1024, description="Largest request head [bytes].")
+    keep_alive_s: float = Field(default=5.0, gt=0, description="Idle keep-alive timeout [s].")
+    max_connections: int = Field(default=256, ge=1, description="Connections at once per worker.")
     shutdown_timeout_s: float = Field(
-        10.0, gt=0, description="Grace period for requests in flight on SIGTERM [s]."
+        default=10.0, gt=0, description="Grace period for requests in flight on SIGTERM [s]."
     )
 
 
 def default_settings() -> Settings:
-    """The documented defaults, ignoring the environment (the committed OpenAPI uses these)."""
+    """Return the documented defaults, ignoring the environment (as the committed OpenAPI)."""
     return Settings.model_construct()
 
 
 @lru_cache(maxsize=1)
 def env_settings() -> Settings:
-    """Settings from the environment, read once per process."""
+    """Read the settings from the environment, once per process."""
     return Settings()

@@ -31,7 +31,7 @@ class ClientGone(Exception):
 
 
 def pools_or_503(request: Request) -> dict[str, Pool]:
-    """The app's pools; 503 ``not_ready`` while the solver processes are still starting."""
+    """Return the app's pools; 503 ``not_ready`` while the solver processes start."""
     state = request.app.state
     if not state.ready:
         raise ServiceError(503, "not_ready", "the solver processes are still starting; retry",
@@ -92,7 +92,7 @@ async def run_solve(request: Request, cost_class: str, job: str, payload: Any) -
                 "(ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S); the work was stopped. Shorten the "
                 "trajectory or pick a faster backend",
             ) from None
-        if isinstance(exc, ClientGone):
+        if isinstance(exc, ClientGone) and worker is not None:
             log.info("client went away during a %s; solver process %d stopped", job, worker.pid)
             return Response(status_code=499)
         if isinstance(exc, WorkerDied):

@@ -19,7 +19,7 @@ from pydantic import BaseModel, ValidationError
 
 
 def strict_json(model: type[BaseModel]) -> Callable:
-    """A FastAPI dependency validating the request body strictly as ``model``."""
+    """Make a FastAPI dependency that validates the request body strictly as ``model``."""
 
     async def check(request: Request) -> None:
         body = await request.body()  # cached: FastAPI's own parsing reuses it

@@ -32,8 +32,11 @@ async def create_allocation(
     request: Request,
     body: Annotated[AllocationRequest, Body(openapi_examples=ALLOCATION_EXAMPLES)],
 ) -> Response:
-    """Minimum-norm contact forces that balance the wrench (Eqs. (29)-(30)) inside the
-    friction cones (Eqs. (15)-(16)), with f_cc >= f_cc^d for two contacts (Eq. (19))."""
+    """Allocate minimum-norm contact forces that balance the wrench (Eqs. (29)-(30)).
+
+    The forces lie inside the friction cones (Eqs. (15)-(16)), with f_cc >= f_cc^d for
+    two contacts (Eq. (19)).
+    """
     pools_or_503(request)
     state = request.app.state
     cost_class = admit_allocation(body, state.settings, state.backend_names)

@@ -19,7 +19,7 @@ router = APIRouter(prefix="/v1", tags=["backends"])
     responses=responses(500, 503),
 )
 async def list_backends(request: Request) -> list[BackendDescription]:
-    """The reference (closed-form) first. Names are what `backend` fields accept.
+    """List the backends, the reference (closed-form) first; names are what `backend` takes.
 
     Described by the solver processes when they start (the server process imports no
     solver package): 503 ``not_ready`` until then.

@@ -31,7 +31,7 @@ async def create_comparison(
     request: Request,
     body: Annotated[ComparisonRequest, Body(openapi_examples=COMPARISON_EXAMPLES)],
 ) -> Response:
-    """The contact planning is done once; every backend solves the same force problem."""
+    """Compare backends: the contact planning is done once, each solves the same problem."""
     pools_or_503(request)
     state = request.app.state
     cost_class = admit_comparison(body, state.settings, state.backend_names)

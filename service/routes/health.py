@@ -15,13 +15,13 @@ router = APIRouter(tags=["health"])
 class Health(BaseModel):
     """Liveness."""
 
-    status: Literal["ok"] = Field("ok", description="Always ok: the process answers.")
+    status: Literal["ok"] = Field(default="ok", description="Always ok: the process answers.")
 
 
 class Readiness(BaseModel):
     """Readiness and the state of the solver pools."""
 
-    status: Literal["ready"] = Field("ready", description="The solver processes are up.")
+    status: Literal["ready"] = Field(default="ready", description="The solver processes are up.")
     backends: int = Field(..., description="Number of installed backends.")
     pools: dict[str, dict[str, int]] = Field(
         ..., description="Per cost class (small, large): workers, busy workers, queued requests."
@@ -31,7 +31,7 @@ class Readiness(BaseModel):
 @router.get("/healthz", operation_id="getHealth", summary="Liveness", response_model=Health,
             responses=responses(500))
 async def healthz() -> Health:
-    """The process answers (the event loop is free)."""
+    """Answer 200 while the process lives (the event loop is free)."""
     return Health()
 
 

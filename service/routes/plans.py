@@ -32,7 +32,9 @@ async def create_plan(
     request: Request,
     body: Annotated[PlanRequest, Body(openapi_examples=PLAN_EXAMPLES)],
 ) -> Response:
-    """Per sample: the resultant f_r, m_r (Eqs. (29)-(30)), the contact locations that centre
+    """Plan contacts and forces along the trajectory.
+
+    Per sample: the resultant f_r, m_r (Eqs. (29)-(30)), the contact locations that centre
     each force in its friction cone with f_cc = f_cc^d (Eqs. (31)-(34)), the palm orientations
     phi1, phi2 and their derivatives, and the forces from the chosen backend (Eqs. (15)-(20)).
     """

@@ -10,14 +10,13 @@ import time
 import httpx
 import numpy as np
 import pytest
+from conftest import make_app
 
 import planner
 from planner.backends import available_backends
 from planner.models import Plan
-from conftest import make_app
 from service.app import create_app, shut_down
 from service.routes.examples import ALLOCATION_EXAMPLES, HOLD, SHORT_PLAN
-from service.settings import Settings
 
 COLUMNS = ("phi1", "phi2", "phi1_dot", "phi2_dot", "f1", "f2", "f_cc", "contact1", "contact2")
 

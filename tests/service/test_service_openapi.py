@@ -51,8 +51,9 @@ def test_allocation_is_one_of_2d_or_3d_and_comparison_one_of_plan_or_allocation(
     two, three = s["AllocationRequest"]["oneOf"]
     assert two["properties"]["force"]["maxItems"] == 2
     assert three["properties"]["force"]["minItems"] == 3
-    assert [r for r in two["properties"]["reference_point"]["anyOf"]
-            if r.get("type") == "array"][0]["maxItems"] == 2
+    ref = next(r for r in two["properties"]["reference_point"]["anyOf"]
+               if r.get("type") == "array")
+    assert ref["maxItems"] == 2
     assert "moment" in three["required"]
     plan, alloc = s["ComparisonRequest"]["oneOf"]
     assert plan["required"] == ["plan"] and plan["properties"]["allocation"] == {"type": "null"}

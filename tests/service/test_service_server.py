@@ -44,6 +44,15 @@ def server():
         yield url, psutil.Process(proc.pid), log
 
 
+@pytest.fixture(autouse=True)
+def _idle_pools(request):
+    """Each test starts with both pools idle (replacements of killed workers are up)."""
+    if "server" in request.fixturenames:
+        url = request.getfixturevalue("server")[0]
+        idle = {"workers": 1, "busy": 0, "queued": 0}
+        _wait(lambda: _pools(url) == {"small": idle, "large": idle}, "idle pools", tries=2400)
+
+
 def _workers(server_proc: psutil.Process) -> dict[str, list[psutil.Process]]:
     """The solver processes by pool: the large pool's run at nice 10."""
     out: dict[str, list[psutil.Process]] = {"small": [], "large": []}

@@ -26,15 +26,15 @@ def make_contract_app():
 
 # ----------------------------------------------------------------------------- a real server
 
-import socket  # noqa: E402
-import subprocess  # noqa: E402
-import sys  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
-from contextlib import contextmanager  # noqa: E402
-from pathlib import Path  # noqa: E402
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from contextlib import contextmanager
+from pathlib import Path
 
-import httpx  # noqa: E402
+import httpx
 
 BIN = Path(sys.executable).parent
 
