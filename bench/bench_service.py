@@ -65,7 +65,7 @@ PYTHON_PATH: str | None = None
 
 
 def start_server(port: int, env: dict[str, str] | None = None,
-                 workers: int = 1) -> subprocess.Popen:
+                 workers: int = 1, wait: bool = True) -> subprocess.Popen:
     exe = Path(sys.executable).parent / "rolling-contacts"
     full = {**os.environ, **(env or {})}
     if PYTHON_PATH:
@@ -75,7 +75,9 @@ def start_server(port: int, env: dict[str, str] | None = None,
          "--workers", str(workers)],
         env=full, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
     )
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + (120 if wait else -1)
+    if not wait:
+        return proc
     while time.monotonic() < deadline:
         try:
             if httpx.get(f"http://127.0.0.1:{port}/readyz", timeout=1).status_code == 200:
@@ -162,13 +164,14 @@ def _paper() -> dict:
 class Server:
     """A ``rolling-contacts serve`` on a free loopback port, measured with psutil."""
 
-    def __init__(self, env: dict[str, str] | None = None, workers: int = 1):
+    def __init__(self, env: dict[str, str] | None = None, workers: int = 1,
+                 wait: bool = True):
         import psutil
 
         self.port = _free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.t0 = time.perf_counter()
-        self.proc = start_server(self.port, env, workers)
+        self.proc = start_server(self.port, env, workers, wait)
         self.ps = psutil.Process(self.proc.pid)
 
     def procs(self):
@@ -303,7 +306,7 @@ def scenario_starvation(args) -> None:
         for t in threads:
             t.start()
         time.sleep(3)  # the flood is under way
-        victim, errors, _ = _load(srv.url, 1, 200, HOLD)
+        victim, errors, _ = _load(srv.url, 1, args.victims, HOLD)
         stop.set()
         print(f"victim (small allocation): idle p50 {_pct(base, 50) * 1e3:.2f} ms, "
               f"p99 {_pct(base, 99) * 1e3:.2f} ms; under the flood p50 "
@@ -354,12 +357,14 @@ def scenario_failures(args) -> None:
     paper = _paper()
     with Server({"ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S": "10"}) as srv:
         url = srv.url
+        n = args.contacts
         big = {"contacts": [{"point": [float(k % 7) * 0.01, 0.0, 0.001 * k],
-                             "normal": [0.0, 0.0, 1.0]} for k in range(3000)],
+                             "normal": [0.0, 0.0, 1.0]} for k in range(n)],
                "force": [0.0, 0.0, 1.0], "moment": [0.0, 0.0, 0.0], "backend": "cvxpy:ECOS"}
         t = time.perf_counter()
         r = httpx.post(f"{url}/v1/allocations", json=big, timeout=120)
-        print(f"3000-contact 3D allocation on cvxpy:ECOS: {r.status_code} in "
+        print(f"{n}-contact 3D allocation on cvxpy:ECOS: {r.status_code}, RSS "
+              f"{srv.rss_mb():.0f} MB, in "
               f"{(time.perf_counter() - t) * 1e3:.0f} ms: {r.text[:160]}")
         t = time.perf_counter()
         r = httpx.post(f"{url}/v1/comparisons", json={"plan": paper}, timeout=120)
@@ -413,7 +418,7 @@ def scenario_failures(args) -> None:
     # start-up: /healthz while the first POSTs arrive
     import threading
 
-    srv = Server()
+    srv = Server(wait=False)
     worst, stop = 0.0, threading.Event()
 
     def poster():
@@ -428,19 +433,22 @@ def scenario_failures(args) -> None:
         t.start()
     ready_at = None
     t_start = time.perf_counter()
-    while time.perf_counter() - t_start < 40:
+    answered = 0
+    while time.perf_counter() - t_start < 60:
         t = time.perf_counter()
         try:
             httpx.get(f"{srv.url}/healthz", timeout=30)
             worst = max(worst, time.perf_counter() - t)
+            answered += 1
             if ready_at is None and httpx.get(f"{srv.url}/readyz").status_code == 200:
                 ready_at = time.perf_counter() - t_start
                 break
         except httpx.HTTPError:
             time.sleep(0.05)
     stop.set()
-    print(f"start-up under POSTs: slowest /healthz {worst * 1e3:.0f} ms; ready after "
-          f"{ready_at if ready_at is None else round(ready_at, 1)} s")
+    print(f"start-up under 4 clients POSTing: slowest of {answered} /healthz "
+          f"{worst * 1e3:.0f} ms; /readyz 200 after "
+          f"{ready_at if ready_at is None else round(ready_at, 1)} s from launch")
     srv.__exit__()
 
 
@@ -456,6 +464,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenario", default="latency",
                    choices=["latency", "all", *SCENARIOS], help="what to measure")
     p.add_argument("--python-path", help="run the servers from this source tree")
+    p.add_argument("--victims", type=int, default=200,
+                   help="starvation: small requests sent during the flood (default 200)")
+    p.add_argument("--contacts", type=int, default=3000,
+                   help="failures: contacts of the large allocation (default 3000)")
     args = p.parse_args(argv)
     PYTHON_PATH = args.python_path
     names = ["latency", *SCENARIOS] if args.scenario == "all" else [args.scenario]

@@ -316,7 +316,7 @@ class Contact(_Model):
     friction_coefficient: Friction = Field(DEFAULT_FRICTION, description="mu at this contact [-].")
 
 
-MAX_CONTACTS = 1000  # hard ceiling; the service sets a lower, configurable one
+MAX_CONTACTS = 100_000  # hard ceiling; the service sets a lower, configurable one
 MAX_BACKEND_NAME = 100  # characters
 
 

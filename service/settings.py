@@ -45,7 +45,7 @@ class Settings(BaseSettings):
     max_samples: int = Field(
         default=50_001, ge=6, description="Most trajectory samples in one plan (8 s at 1 kHz is 8001)."
     )
-    max_contacts: int = Field(default=64, ge=2, le=1000, description="Most contacts in one allocation.")
+    max_contacts: int = Field(default=64, ge=2, le=100_000, description="Most contacts in one allocation.")
     max_comparison_backends: int = Field(
         default=16, ge=1, le=64, description="Most backends in one comparison."
     )

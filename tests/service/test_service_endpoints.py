@@ -11,12 +11,14 @@ import httpx
 import numpy as np
 import pytest
 from conftest import make_app
+from fastapi import Request
 
 import planner
 from planner.backends import available_backends
 from planner.models import Plan
 from service.app import create_app, shut_down
 from service.routes.examples import ALLOCATION_EXAMPLES, HOLD, SHORT_PLAN
+from service.solve import run_solve
 
 COLUMNS = ("phi1", "phi2", "phi1_dot", "phi2_dot", "f1", "f2", "f_cc", "contact1", "contact2")
 
@@ -331,3 +333,74 @@ def test_serve_subcommand_is_registered():
                                       "--workers", "2"])
     assert (args.host, args.port, args.workers) == ("0.0.0.0", 9001, 2)
     assert args.func.__module__ == "service.cli"
+
+
+# ----------------------------------------------------------------------------- admission, errors
+
+
+def test_admission_caps_are_413_naming_the_limit_and_setting():
+    from fastapi.testclient import TestClient
+
+    app = make_app(max_contacts=3, max_comparison_backends=2, max_cost=1e6)
+    try:
+        with TestClient(app, raise_server_exceptions=False) as c:
+            many = {**HOLD, "critical_force": None,
+                    "contacts": HOLD["contacts"] * 2}  # 4 contacts, over 3
+            err = _error(c.post("/v1/allocations", json=many), 413, "too_many_contacts",
+                         "contacts")
+            assert "limit of 3" in err["message"] and "ROLLING_CONTACTS_MAX_CONTACTS" in (
+                err["message"])
+            err = _error(c.post("/v1/comparisons", json={
+                "allocation": HOLD, "backends": ["closed-form", "cvxpy:ECOS", "batched:osqp"]}),
+                413, "too_many_backends", "backends")
+            assert "limit of 2" in err["message"]
+            # the default (every installed backend) is over the limit too, and says so
+            err = _error(c.post("/v1/comparisons", json={"allocation": HOLD}), 413,
+                         "too_many_backends", "backends")
+            assert "default" in err["message"]
+            # 101 samples x cvxpy (3000 us each) = 0.3 s: fine; x 10 = 3 s: over 1 s
+            ok = _slow_request(rate=200.0)
+            assert c.post("/v1/plans", json=ok).status_code == 200
+            costly = {**ok, "trajectory": {**ok["trajectory"], "rate": 1000.0}}
+            err = _error(c.post("/v1/plans", json=costly), 413, "too_costly", "trajectory")
+            assert "ROLLING_CONTACTS_MAX_COST" in err["message"] and "1 s" in err["message"]
+    finally:
+        shut_down(app)
+
+
+def test_only_planner_errors_are_4xx_anything_else_is_a_logged_500(caplog):
+    """A non-PlannerError in a solver process (here: a job it does not know, a KeyError) and
+    an exception escaping a route are 500 internal_error with Connection: close, logged."""
+    from fastapi.testclient import TestClient
+
+    app = make_app()
+
+    @app.post("/test/bad-job")
+    async def bad_job(request: Request):
+        return await run_solve(request, "small", "no-such-job", None)
+
+    @app.get("/test/crash")
+    async def crash():
+        raise RuntimeError("a bug")
+
+    try:
+        with TestClient(app, raise_server_exceptions=False) as c:
+            r = c.post("/test/bad-job")
+            err = _error(r, 500, "internal_error")
+            assert "KeyError" in err["message"] and r.headers["connection"] == "close"
+            assert "solver traceback" in caplog.text and "KeyError" in caplog.text
+            r = c.get("/test/crash")
+            _error(r, 500, "internal_error")
+            assert r.headers["connection"] == "close" and "x-request-id" in r.headers
+            # the solver process survived its job's exception and still answers
+            assert c.post("/v1/allocations", json=HOLD).status_code == 200
+    finally:
+        shut_down(app)
+
+
+def test_echoed_input_is_truncated(client):
+    r = client.post("/v1/plans", json={**SHORT_PLAN, "backend": "b" * 500_000})
+    err = _error(r, 422, "unknown_backend", "backend")
+    assert len(r.content) < 3000 and "(500000 characters)" in err["message"]
+    r = client.post("/v1/plans", json={**SHORT_PLAN, "k" * 100_000: 1})
+    assert r.status_code == 422 and len(r.content) < 3000
