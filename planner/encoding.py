@@ -41,7 +41,7 @@ _ARROW_META_KEY = b"rolling_contacts.meta"
 
 
 def _split(plan: Plan) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """The plan's per-sample columns (numpy arrays) and its other fields (JSON-ready)."""
+    """Split a plan into its per-sample columns (numpy arrays) and its other fields (JSON-ready)."""
     columns: dict[str, np.ndarray] = {}
     meta: dict[str, Any] = {}
     for name in type(plan).model_fields:
@@ -58,7 +58,7 @@ def _split(plan: Plan) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
 
 
 def _assemble(columns: dict[str, Any], meta: dict[str, Any]) -> Plan:
-    """A validated Plan from decoded columns and metadata (the JSON path's validation)."""
+    """Validate decoded columns and metadata into a Plan and metadata (the JSON path's validation)."""
     return Plan.model_validate({**meta, **columns})
 
 
@@ -66,7 +66,7 @@ def _assemble(columns: dict[str, Any], meta: dict[str, Any]) -> Plan:
 
 
 def encode_npz(plan: Plan, *, compress: bool = False) -> bytes:
-    """The plan as an ``.npz`` archive (see the module docstring for its layout).
+    """Encode the plan as an ``.npz`` archive (see the module docstring for its layout).
 
     Parameters
     ----------
@@ -80,7 +80,10 @@ def encode_npz(plan: Plan, *, compress: bool = False) -> bytes:
     members = dict(columns)
     members[_META_KEY] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
     buf = io.BytesIO()
-    (np.savez_compressed if compress else np.savez)(buf, **members)
+    if compress:
+        np.savez_compressed(buf, **members)  # type: ignore[arg-type]
+    else:
+        np.savez(buf, **members)  # type: ignore[arg-type]
     return buf.getvalue()
 
 
@@ -96,7 +99,7 @@ def decode_npz_columns(data: bytes) -> tuple[dict[str, np.ndarray], dict[str, An
 
 
 def encode_arrow(plan: Plan) -> bytes:
-    """The plan as one Arrow IPC stream (see the module docstring for its layout)."""
+    """Encode the plan as one Arrow IPC stream (see the module docstring for its layout)."""
     import pyarrow as pa
 
     columns, meta = _split(plan)
@@ -157,7 +160,7 @@ def encode_plan(plan: Plan, fmt: str) -> bytes:
 
 
 def decode_plan(data: bytes, fmt: str) -> Plan:
-    """A Plan from bytes written by :func:`encode_plan` (validated as the JSON path is)."""
+    """Decode a Plan from bytes written by :func:`encode_plan` (validated as the JSON path is)."""
     if fmt == "npz":
         return _assemble(*decode_npz_columns(data))
     if fmt == "arrow":
