@@ -48,7 +48,7 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from planner.errors import PlannerError, ProblemError, SolverError, SolverNotFound
+from planner.errors import PlannerError, ProblemError, SolverError, SolverNotFound, field_path
 
 log = logging.getLogger("service")
 
@@ -130,6 +130,8 @@ def error_response(status: int, code: str, message: str, field: str | None = Non
 _DESCRIPTIONS = {
     404: "No such path.",
     405: "Method not allowed on this path.",
+    406: "The `Accept` header names no plan format the service writes (application/json, "
+         "application/x-npz, application/vnd.apache.arrow.stream); not_acceptable.",
     413: "Over a configured limit, named in the message (body_too_large, too_many_samples, "
          "too_many_contacts, too_many_backends, too_costly).",
     422: "Invalid input (invalid_input, malformed_json, unknown_backend), "
@@ -160,17 +162,9 @@ _FRIENDLY = {
 }
 
 
-def _is_union_label(part: str) -> bool:
-    """Pydantic names the union member that failed ("list[float]", "constrained-float")."""
-    return "[" in part or part.startswith(("constrained-", "function-")) or part in (
-        "float", "int", "str", "bool", "list", "dict", "tuple", "none")
-
-
 def _path(loc: tuple | list) -> str:
-    parts = [str(p) for p in loc]
-    if parts and parts[0] == "body":
-        parts = parts[1:]
-    return ".".join(p for p in parts if not _is_union_label(p))
+    """Return the dotted field path of a request-body error (the planner's one rule)."""
+    return field_path(loc[1:] if loc and loc[0] == "body" else loc)
 
 
 def _detail(err: dict) -> dict:

@@ -61,8 +61,12 @@ async def _answer(worker: Worker, job: str, payload: Any, request: Request) -> t
     raise ClientGone()
 
 
-async def run_solve(request: Request, cost_class: str, job: str, payload: Any) -> Response:
-    """``job`` on ``payload`` in a worker of pool ``cost_class``; the HTTP answer."""
+async def run_solve(request: Request, cost_class: str, job: str, payload: Any,
+                    media_type: str = "application/json") -> Response:
+    """``job`` on ``payload`` in a worker of pool ``cost_class``; the HTTP answer.
+
+    A successful answer is sent as the worker encoded it, with ``media_type``.
+    """
     settings = request.app.state.settings
     pool = pools_or_503(request)[cost_class]
     limit = settings.solver_time_limit_s
@@ -104,7 +108,7 @@ async def run_solve(request: Request, cost_class: str, job: str, payload: Any) -
     pool.release(worker)
     kind, *rest = answer
     if kind == "ok":
-        return Response(rest[0], media_type="application/json")
+        return Response(rest[0], media_type=media_type)
     if kind == "error":
         return fields_response(*rest)
     name, message, tb = rest

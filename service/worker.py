@@ -30,6 +30,7 @@ from typing import Any
 
 import planner
 from planner.backends import available_backends, get_backend
+from planner.encoding import encode_arrow, encode_npz
 from planner.errors import PlannerError
 from planner.models import dump_plan_json
 from service.errors import planner_error_fields
@@ -53,6 +54,14 @@ def _plan(request: Any) -> bytes:
     return dump_plan_json(planner.plan(request))
 
 
+def _plan_npz(request: Any) -> bytes:
+    return encode_npz(planner.plan(request))
+
+
+def _plan_arrow(request: Any) -> bytes:
+    return encode_arrow(planner.plan(request))
+
+
 def _allocate(request: Any) -> bytes:
     return planner.allocate(request).model_dump_json().encode()
 
@@ -61,7 +70,8 @@ def _compare(request: Any) -> bytes:
     return planner.compare(request).model_dump_json().encode()
 
 
-JOBS = {"plan": _plan, "allocate": _allocate, "compare": _compare}
+JOBS = {"plan": _plan, "plan:npz": _plan_npz, "plan:arrow": _plan_arrow,
+        "allocate": _allocate, "compare": _compare}
 
 
 def _die_with_parent() -> None:
