@@ -34,7 +34,7 @@ def test_binary_plan_has_the_json_plans_columns(client, reference, media_type, f
     assert r.headers["content-type"] == media_type
     got = decode_plan(r.content, fmt)
     as_json = Plan.model_validate_json(client.post("/v1/plans", json=SHORT).content)
-    for name, field in Plan.model_fields.items():
+    for name in Plan.model_fields:
         a, b = getattr(got, name), getattr(as_json, name)
         if isinstance(a, np.ndarray):
             assert a.dtype.kind == b.dtype.kind and a.shape == b.shape, name
