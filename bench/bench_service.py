@@ -105,19 +105,26 @@ def latency(args) -> None:
         port = _free_port()
         proc = start_server(port)
         url = f"http://127.0.0.1:{port}"
+    from planner.encoding import MEDIA_TYPES, encode_plan
+
+    formats = ["json", "npz", "arrow"]
+    http, size = {}, {}
     try:
         with httpx.Client(base_url=url, timeout=60) as client:
-            def call():
-                r = client.post("/v1/plans", content=body,
-                                headers={"content-type": "application/json"})
-                r.read()
-                assert r.status_code == 200, r.text[:300]
-                return r
+            for fmt in formats:
+                headers = {"content-type": "application/json", "accept": MEDIA_TYPES[fmt],
+                           "accept-encoding": "identity"}
 
-            size = len(call().content)
-            for _ in range(3):  # warm the server's caches and the connection
-                call()
-            http = _median_time(call, args.repeat)
+                def call(headers=headers):
+                    r = client.post("/v1/plans", content=body, headers=headers)
+                    r.read()
+                    assert r.status_code == 200, r.text[:300]
+                    return r
+
+                size[fmt] = len(call().content)
+                for _ in range(3):  # warm the server's caches and the connection
+                    call()
+                http[fmt] = _median_time(call, args.repeat)
     finally:
         if proc is not None:
             proc.terminate()
@@ -126,13 +133,15 @@ def latency(args) -> None:
     planner.plan(request)  # warm: imports, spline set-up
     compute = _median_time(lambda: planner.plan(request), args.repeat)
     plan = planner.plan(request)
-    budget = 2 * compute + 0.005
-    print(f"POST /v1/plans, paper scenario ({len(plan.t)} samples, {size / 1e6:.2f} MB reply), "
-          f"median of {args.repeat}:")
-    print(f"  HTTP round trip, one client      {http * 1e3:8.2f} ms")
-    print(f"  planner.plan in process          {compute * 1e3:8.2f} ms")
-    print(f"  ratio HTTP / compute             {http / compute:8.2f}x")
-    print(f"  within 2x + 5 ms ({budget * 1e3:.2f} ms):  {'yes' if http <= budget else 'NO'}")
+    print(f"POST /v1/plans, paper scenario ({len(plan.t)} samples), one client, median of "
+          f"{args.repeat}; baseline: planner.plan + encode in this process (goal: <= 1.3x)")
+    print(f"  {'format':6s} {'reply MB':>8s} {'HTTP ms':>8s} {'plan+encode ms':>15s} {'ratio':>6s}")
+    for fmt in formats:
+        local = _median_time(lambda f=fmt: encode_plan(planner.plan(request), f), args.repeat)
+        ratio = http[fmt] / local
+        print(f"  {fmt:6s} {size[fmt] / 1e6:8.2f} {http[fmt] * 1e3:8.2f} {local * 1e3:15.2f} "
+              f"{ratio:5.2f}x {'ok' if ratio <= 1.3 else 'over the goal'}")
+    print(f"  planner.plan alone: {compute * 1e3:.2f} ms")
 
     fast = _median_time(lambda: dump_plan_json(plan), args.repeat)
     pyd = _median_time(lambda: plan.model_dump_json(), args.repeat)
