@@ -435,3 +435,23 @@ def test_allocation_min_normal_force_binds_on_the_light_palm():
     assert planner.allocate({**req, "backend_options": {"cone_facets": 4}},
                             backend="qpsolvers:quadprog").normal_forces == pytest.approx(
                                 res.normal_forces, abs=1e-9)
+
+
+def test_residuals_are_per_sample_and_name_the_critical_shortfall():
+    """Two samples, different violations: each gets its own; a squeeze 0.35 N short of the
+    active critical bound (Eqs. (33)-(34)) is a violation of exactly 0.35 N."""
+    prob = _cradle(np.array([0.2, 0.2]), 2.0, 3.0)
+    x = get_backend("closed-form").solve(prob).x
+    e12 = np.array([1.0, 0.0])
+    short = x.copy()
+    short[1] -= 0.35 * np.r_[e12, -e12]  # squeeze both palms 0.35 N less
+    bal, viol = residuals(prob, short)
+    assert viol[0] <= 1e-12 and viol[1] == pytest.approx(0.35, abs=1e-9)
+    assert np.all(bal <= 1e-12)  # the squeeze is internal: balance still holds, Eq. (18)
+    pts = np.array([[[-0.1, 0, 0], [0.1, 0, 0], [0, 0.1, 0]]] * 2)
+    soc = build_problem(pts, -pts / 0.1, np.full(3, 0.5), np.zeros((2, 3)), np.zeros((2, 3)))
+    f = np.zeros((2, 3, 3))
+    f[:, :, :] = -pts / 0.1  # unit normal pushes: inside every cone
+    f[1, 0] = [1.0, 0.0, 2.0]  # sample 1, contact 0: |f_t| = 2 > 0.5 f.n = 0.5
+    _, viol = residuals(soc, f.reshape(2, -1))
+    assert viol[0] == 0.0 and viol[1] == pytest.approx(1.5, abs=1e-12)
