@@ -455,3 +455,23 @@ def test_residuals_are_per_sample_and_name_the_critical_shortfall():
     f[1, 0] = [1.0, 0.0, 2.0]  # sample 1, contact 0: |f_t| = 2 > 0.5 f.n = 0.5
     _, viol = residuals(soc, f.reshape(2, -1))
     assert viol[0] == 0.0 and viol[1] == pytest.approx(1.5, abs=1e-12)
+
+
+def test_coincident_spatial_contacts_are_degenerate_in_a_reduced_batch():
+    """A 3D pair batch (rank 5 by structure) with one sample whose contacts coincide (rank 3)."""
+    pts = np.array([[[-0.1, 0, 0], [0.1, 0, 0]], [[0.1, 0, 0], [0.1, 0, 0]]])
+    nrm = np.array([[[1.0, 0, 0], [-1.0, 0, 0]], [[-1.0, 0, 0], [-1.0, 0, 0]]])
+    prob = build_problem(pts, nrm, np.full(2, 0.5), np.array([[0, 0, 2.0]] * 2),
+                         np.zeros((2, 3)), cone="pyramid")
+    assert prob.A.shape[1] == 5
+    assert prob.degenerate is not None and prob.degenerate.tolist() == [False, True]
+    sol = get_backend("qpsolvers:quadprog").solve(prob)
+    assert sol.status.tolist() == ["optimal", "infeasible"]
+
+
+def test_planar_allocations_report_the_exact_cone():
+    res = planner.allocate({
+        "contacts": [{"point": [-0.1, 0.0], "normal": [1.0, 0.0]},
+                     {"point": [0.1, 0.0], "normal": [-1.0, 0.0]}],
+        "force": [0.0, 3.0], "moment": 0.0, "critical_force": 4.0})
+    assert res.friction_model == "linear-exact" and res.friction_conservatism == 0.0
