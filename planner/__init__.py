@@ -46,12 +46,29 @@ def plan(request: PlanRequest | dict[str, Any], *, backend: str | None = None) -
     return _plan(request, backend=backend)
 
 
-def allocate(request: AllocationRequest | dict[str, Any], *, backend: str | None = None
-             ) -> AllocationResult:
-    """Allocate contact forces at one instant. See :func:`planner.allocation.allocate`."""
-    from planner.allocation import allocate as _allocate
+def allocate(request_or_points: Any, normals: Any = None, mu: Any = None, force: Any = None,
+             moment: Any = 0.0, *, backend: str | None = None, **kwargs: Any) -> Any:
+    """Allocate contact forces at one instant, from a request or from numpy arrays.
 
-    return _allocate(request, backend=backend)
+    ``planner.allocate(request)`` takes an :class:`AllocationRequest` (or its dict) and
+    returns an :class:`AllocationResult` (:func:`planner.allocation.allocate`).
+    ``planner.allocate(points, normals, mu, force, moment, *, objective=..., backend=...)``
+    takes arrays in the style of ``qpsolvers.solve_qp`` and returns an
+    :class:`~planner.allocation.Allocation` (:func:`planner.allocation.allocate_arrays`).
+    """
+    from planner import allocation
+
+    if normals is None and mu is None and force is None and (
+            isinstance(request_or_points, (AllocationRequest, dict))):
+        if kwargs:
+            raise ProblemError(next(iter(kwargs)), "give it in the request, not as an argument")
+        return allocation.allocate(request_or_points, backend=backend)
+    if normals is None or mu is None or force is None:
+        raise ProblemError("normals" if normals is None else "mu" if mu is None else "force",
+                           "required with contact points (planner.allocate(points, normals, "
+                           "mu, force, moment))")
+    return allocation.allocate_arrays(request_or_points, normals, mu, force, moment,
+                                      backend=backend, **kwargs)
 
 
 def compare(request: Any, *, backends: list[str] | None = None, reference: str | None = None

@@ -15,7 +15,8 @@ from typing import Any, cast
 import numpy as np
 
 from planner.allocation import problem_from_request
-from planner.backends import Backend, available_backends, get_backend
+from planner import objectives
+from planner.backends import Backend, available_backends, default_backend, get_backend
 from planner.errors import PlannerError, ProblemError
 from planner.force_problem import ForceProblem, residuals
 from planner.force_solution import ForceSolution
@@ -42,9 +43,10 @@ def compare(request: Any, *, backends: list[str] | None = None, reference: str |
         Names to run (default: the request's list, else every installed backend).
         Unknown names raise :class:`~planner.errors.SolverNotFound`.
     reference : str, optional
-        Backend the others are measured against (default ``closed-form`` for planar
-        two-contact problems, ``cvxpy:CLARABEL`` otherwise). If it fails, its row says
-        why and no deviations are reported.
+        Backend the others are measured against (default: the first installed backend
+        that can solve the problem kind and objective, :func:`planner.backends.default_backend`:
+        ``closed-form`` for planar two-contact problems, ``cvxpy:CLARABEL`` otherwise). If
+        it fails, its row says why and no deviations are reported.
     """
     if isinstance(request, dict) and ("plan" in request or "allocation" in request):
         request = as_request(ComparisonRequest, request)
@@ -72,13 +74,14 @@ def compare(request: Any, *, backends: list[str] | None = None, reference: str |
         options = inner.backend_options
         ctx = prepare(inner)
         problems: dict[str, ForceProblem] = {"exact": cast(ForceProblem, ctx.problem)}
-        planar = True
     else:
         options = inner.backend_options
-        planar = len(inner.force) == 2 and len(inner.contacts) == 2
         problems = {}
-    if reference is None:
-        reference = "closed-form" if planar else "cvxpy:CLARABEL"
+    objective = inner.objective
+    dim = 2 if isinstance(inner, PlanRequest) else len(inner.force)  # plans are planar pairs
+    count = 2 if isinstance(inner, PlanRequest) else len(inner.contacts)
+    if reference is None:  # the first installed backend that can solve this kind of problem
+        reference = default_backend(dim, count, objective.kind)
     get_backend(reference)
 
     def problem_for(backend: Backend) -> ForceProblem:
@@ -94,8 +97,11 @@ def compare(request: Any, *, backends: list[str] | None = None, reference: str |
     for name in [reference] + [n for n in names if n != reference]:
         be = get_backend(name)
         try:  # the reference too: a backend that fails is a row saying so, never a crash
+            reason = be.supports(dim, count, objective.kind)
+            if reason is not None:
+                raise ProblemError("backends", reason)
             prob = problem_for(be)
-            sol = be.solve(prob, options)
+            sol = objectives.solve(be, prob, objective, options)
         except PlannerError as exc:
             rows.append(BackendComparison(
                 name=name, status=Status.failed, build_time_s=0.0, solve_time_s=0.0,
@@ -118,3 +124,4 @@ def compare(request: Any, *, backends: list[str] | None = None, reference: str |
             max_cone_violation=float(viol[found].max()) if found.any() else 0.0,
         ))
     return ComparisonReport(reference=reference, backends=rows)
+

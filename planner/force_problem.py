@@ -64,6 +64,10 @@ class ForceProblem:
     infeasible_equalities: np.ndarray | None = None  # (N,) residual of an inconsistent A x = b
     degenerate: np.ndarray | None = None  # (N,) bool: balance rows lost rank (coincident contacts)
     q: np.ndarray | None = None  # (N, n) linear cost; None is zero
+    # The geometry the rows came from, for the objectives of planner.objectives:
+    points: np.ndarray | None = None  # (N, l, d) contact points [m]
+    normals: np.ndarray | None = None  # (N, l, d) unit inward normals
+    mu: np.ndarray | None = None  # (N, l) friction coefficients mu [-], Eq. (16)
 
     @property
     def size(self) -> int:
@@ -92,7 +96,39 @@ class ForceProblem:
             None if self.infeasible_equalities is None else self.infeasible_equalities[idx],
             None if self.degenerate is None else self.degenerate[idx],
             None if self.q is None else self.q[idx],
+            *(None if a is None else a[idx] for a in (self.points, self.normals, self.mu)),
         )
+
+    def with_friction(self, mu: np.ndarray) -> ForceProblem:
+        """Return the problem with the friction coefficients of Eq. (16) replaced by ``mu``.
+
+        Only the cone rows change (the edges or facets of G, the c_q of the second-order
+        cones); balance, unilateral and critical-force rows stay. Used by the
+        ``max_margin`` objective to shrink every cone by an angle.
+
+        Parameters
+        ----------
+        mu : numpy.ndarray
+            (N, l) new friction coefficients [-], positive.
+        """
+        if self.normals is None or self.mu is None:
+            raise ProblemError("objective", "the problem carries no contact geometry")
+        N, l, d = self.normals.shape
+        G, c = self.G.copy(), self.c.copy()
+        if self.has_soc:  # ||T f_k|| <= mu_k n_k . f_k, Eq. (16)
+            for k in range(l):
+                c[:, k, k * d:(k + 1) * d] = mu[:, k, None] * self.normals[:, k]
+        else:  # the first l r rows of G are the edges / facets of Eq. (16)
+            rows, names = linear_cone_rows(self.normals, mu, self.facets or 8)
+            r = len(names)
+            for k in range(l):
+                G[:, k * r:(k + 1) * r, k * d:(k + 1) * d] = rows[:, k]
+        if self.degenerate is not None:  # keep their trivially feasible placeholders
+            G[self.degenerate] = self.G[self.degenerate]
+            c[self.degenerate] = self.c[self.degenerate]
+        out = self.subset(slice(None))
+        out.G, out.c, out.mu = G, c, np.asarray(mu, dtype=float)
+        return out
 
 
 def build_problem(
@@ -214,7 +250,8 @@ def build_problem(
         C[degenerate] = 0.0
         c[degenerate] = 0.0
     return ForceProblem(A, b, G, h, C, c, labels, soc_labels, d, l, kind,
-                        facets if kind == "pyramid" else None, bad, degenerate)
+                        facets if kind == "pyramid" else None, bad, degenerate,
+                        points=points, normals=nrm, mu=mu)
 
 
 def _reduce_equalities(

@@ -261,6 +261,63 @@ class BackendOptions(_Model):
     warm_start: bool = Field(True, description="Warm-start each solve from the previous sample.")
 
 
+class Objective(_Model):
+    """What the allocation optimises among the balanced forces in the cones (planner.objectives)."""
+
+    kind: Literal["min_norm", "max_margin", "weighted"] = Field(
+        "min_norm",
+        description=(
+            "min_norm: least 1/2 sum |f_k|^2. max_margin: largest smallest friction margin "
+            "atan(mu_k) - alpha_k [rad] (forces centred in their cones, Section 4), least norm "
+            "among ties. weighted: least 1/2 sum w_k |f_k - f_k^0|^2."
+        ),
+    )
+    weights: list[_range(hi=1e6, gt=0.0)] | None = Field(
+        None, description="weighted: w_k, one per contact (default 1) [-]."
+    )
+    target_forces: list[ForceVec] | None = Field(
+        None, description="weighted: target forces f_k^0, one per contact (default 0) [N]."
+    )
+    internal_force: ForceComponent | None = Field(
+        None,
+        description=(
+            "weighted, two contacts: the chosen internal force f_I^d of Eq. (18) [N]; the "
+            "target is f^0 = (f_I^d / 2 e12, -f_I^d / 2 e12)."
+        ),
+    )
+    max_normal_force: ForceMagnitude | None = Field(
+        None,
+        description=(
+            "max_margin: upper bound on every normal force f_k.n_k [N]. Needed where squeezing "
+            "harder raises the margin without limit (palms facing each other, Figure 5(a))."
+        ),
+    )
+
+    @model_validator(mode="after")
+    def _options(self) -> Objective:
+        given = [n for n in ("weights", "target_forces", "internal_force")
+                 if getattr(self, n) is not None]
+        if given and self.kind != "weighted":
+            raise ValueError(f"{given[0]}: only for the weighted objective")
+        if self.max_normal_force is not None and self.kind != "max_margin":
+            raise ValueError("max_normal_force: only for the max_margin objective")
+        if self.target_forces is not None and self.internal_force is not None:
+            raise ValueError("internal_force: give target_forces or internal_force, not both")
+        return self
+
+
+def _objective(value: Any) -> Any:
+    return {"kind": value} if isinstance(value, str) else value
+
+
+# A name is accepted for {"kind": name}: "objective": "max_margin".
+ObjectiveField = Annotated[Objective, BeforeValidator(_objective)]
+OBJECTIVE_DESCRIPTION = (
+    "Allocation objective: a name (min_norm, max_margin, weighted) or an object with `kind` "
+    "and the weighted objective's options; see planner.objectives."
+)
+
+
 class PlanRequest(_Model):
     """Plan contact locations and forces along an object trajectory (Section 4)."""
 
@@ -289,6 +346,7 @@ class PlanRequest(_Model):
     backend_options: BackendOptions = Field(
         default_factory=BackendOptions, description="Tolerances and limits for the backend."
     )
+    objective: ObjectiveField = Field(default_factory=Objective, description=OBJECTIVE_DESCRIPTION)
 
     @model_validator(mode="after")
     def _per_sample_lengths(self) -> PlanRequest:
@@ -349,6 +407,7 @@ class AllocationRequest(_Model):
     backend_options: BackendOptions = Field(
         default_factory=BackendOptions, description="Tolerances and limits for the backend."
     )
+    objective: ObjectiveField = Field(default_factory=Objective, description=OBJECTIVE_DESCRIPTION)
 
     @model_validator(mode="after")
     def _dims(self) -> AllocationRequest:
@@ -518,12 +577,25 @@ class ComparisonRequest(_Model):
     backends: list[str] | None = Field(
         None, description="Backends to run (default: every installed one)."
     )
-    reference: str = Field("closed-form", description="Backend the others are measured against.")
+    reference: str | None = Field(
+        None,
+        description=(
+            "Backend the others are measured against (default: the first installed backend "
+            "that can solve the problem kind: closed-form for planar pairs, else cvxpy:CLARABEL)."
+        ),
+    )
 
     @model_validator(mode="after")
     def _one(self) -> ComparisonRequest:
         if (self.plan is None) == (self.allocation is None):
             raise ValueError("plan: give exactly one of `plan` or `allocation`")
+        if self.reference is None:  # the first installed backend that can solve it
+            from planner.backends import default_backend
+
+            inner = self.plan if self.plan is not None else self.allocation
+            dim = 2 if self.allocation is None else len(self.allocation.force)
+            count = 2 if self.allocation is None else len(self.allocation.contacts)
+            self.reference = default_backend(dim, count, inner.objective.kind)
         return self
 
 

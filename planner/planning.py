@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner import objectives
 from planner.allocation import build_problem, diagnose, residuals
 from planner.backends import get_backend
 from planner.contact_location import contact_geometry, friction_angles, plan_contacts
@@ -51,8 +52,9 @@ def plan(request, *, backend: str | None = None) -> Plan:
     """
     req: PlanRequest = as_request(PlanRequest, request)
     be = get_backend(backend or req.backend)
+    objectives.check_supported(be, req.objective)
     ctx = prepare(req)
-    sol = be.solve(ctx.problem, req.backend_options)  # Eqs. (15)-(20)
+    sol = objectives.solve(be, ctx.problem, req.objective, req.backend_options)  # Eqs. (15)-(20)
     return assemble(ctx, sol, be.name)
 
 

@@ -15,7 +15,7 @@ from functools import lru_cache
 from planner.backends.base import Backend, Capabilities
 from planner.errors import SolverNotFound
 
-__all__ = ["Backend", "Capabilities", "available_backends", "get_backend"]
+__all__ = ["Backend", "Capabilities", "available_backends", "default_backend", "get_backend"]
 
 
 @lru_cache(maxsize=1)
@@ -80,3 +80,20 @@ def get_backend(name: str) -> Backend:
     if name not in reg:
         raise SolverNotFound(name, list(reg))
     return reg[name]
+
+
+def default_backend(dim: int, contacts: int, objective: str = "min_norm") -> str:
+    """The first installed backend (in registry order, the reference first) that can solve it.
+
+    ``closed-form`` for planar two-contact problems, ``cvxpy:CLARABEL`` otherwise.
+
+    Raises
+    ------
+    SolverNotFound
+        No installed backend can solve such a problem.
+    """
+    for name, be in _registry().items():
+        if be.supports(dim, contacts, objective) is None:
+            return name
+    raise SolverNotFound(f"any backend for {contacts} contacts in {dim}D ({objective})",
+                         list(_registry()))

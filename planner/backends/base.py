@@ -34,6 +34,10 @@ class Capabilities:
         Starts each sample from the previous answer.
     linear_cost : bool
         Takes a linear cost ``q`` (the elastic problem of :mod:`planner.diagnosis`).
+    objectives : frozenset of str
+        The allocation objectives of :mod:`planner.objectives` it solves: ``min_norm``
+        and ``max_margin`` need only the minimum-norm problem; ``weighted`` needs the
+        linear cost.
     """
 
     qp: bool = True
@@ -41,6 +45,7 @@ class Capabilities:
     batched: bool = False
     warm_start: bool = False
     linear_cost: bool = True
+    objectives: frozenset[str] = frozenset({"min_norm", "max_margin", "weighted"})
 
 
 @dataclass(frozen=True)
@@ -149,6 +154,23 @@ class Backend:
         sol.x[bad] = np.nan
         sol.status[bad] = Status.infeasible.value
         return sol
+
+    def supports(self, dim: int, contacts: int, objective: str = "min_norm") -> str | None:
+        """Return why this backend cannot solve such a problem, or None if it can.
+
+        Parameters
+        ----------
+        dim : int
+            2 (planar) or 3 (spatial).
+        contacts : int
+            Number of contacts l.
+        objective : str
+            An objective name of :mod:`planner.objectives`.
+        """
+        if objective not in self.capabilities.objectives:
+            return (f"{self.name} does not take the objective {objective!r} (it takes "
+                    f"{', '.join(sorted(self.capabilities.objectives))})")
+        return None
 
     def _solve(self, problem: ForceProblem, options: BackendOptions) -> ForceSolution:
         raise NotImplementedError

@@ -34,12 +34,21 @@ class ClosedForm(Backend):
 
     name = "closed-form"
     solver = "numpy"
+    # No linear cost, so no ``weighted`` objective (it is a linear cost after scaling).
     capabilities = Capabilities(qp=True, socp=False, batched=True, warm_start=False,
-                                linear_cost=False)
+                                linear_cost=False,
+                                objectives=frozenset({"min_norm", "max_margin"}))
 
     def version(self) -> str:
         """Return the numpy version."""
         return f"numpy {np.__version__}"
+
+    def supports(self, dim: int, contacts: int, objective: str = "min_norm") -> str | None:
+        """Planar two-contact problems only (a one-dimensional null space), and no ``weighted``."""
+        if dim != 2 or contacts != 2:
+            return (f"{self.name} solves planar two-contact allocations only (a one-dimensional "
+                    f"null space); this one has {contacts} contacts in {dim}D")
+        return super().supports(dim, contacts, objective)
 
     def _solve(self, problem: ForceProblem, options: BackendOptions) -> ForceSolution:
         with Timer() as t_build:

@@ -38,6 +38,13 @@ from planner.status import Status
 
 WARM = {"osqp", "proxqp", "piqp", "daqp", "scs", "highs"}
 
+# qpsolvers hands ECOS a QP as an SOCP with the epigraph t >= |x|^2 / 2 of the objective,
+# so t reaches 1e6 for kilonewton loads; ECOS then stopped with numerical_error or
+# infeasible_inaccurate on 17 of 100 feasible problems of bench/bench_agreement.py with
+# loads of 0.8-2 kN. It solves in units of the load instead: x = s y with
+# s = max(1, |b|, |h|), so b, h and the linear cost are divided by s (the same argmin).
+LOAD_SCALED = {"ecos"}
+
 # proxsuite's documented ``proxqp.QPSolverOutput`` members, by name.
 PROXQP_STATUS_MAP: dict[str, Status] = {
     "PROXQP_SOLVED": Status.optimal,
@@ -98,7 +105,14 @@ SETTINGS: dict[str, SolverSettings] = {
     "osqp": osqp_.SETTINGS,
     "scs": scs_.SETTINGS,
     "ecos": ecos_.SETTINGS,
-    "proxqp": SolverSettings(tolerance=("eps_abs",), fixed={"eps_rel": 0.0},
+    # ProxQP's primal-infeasibility test has eps_primal_inf = 1e-4 by default
+    # (proxqp::Settings in its documentation): on feasible allocations with loads of a few
+    # hundred newtons it fired after 7-15 iterations (bench/bench_agreement.py found 5 in
+    # 1200). qpsolvers' functional call cannot set it, so ProxQP is driven through
+    # proxsuite's own ``proxqp.dense.QP`` settings (see QpsolversBackend._one); 1e-6 removes
+    # every false verdict of the sweep at no measurable cost (1e-8 is 7x slower).
+    "proxqp": SolverSettings(tolerance=("eps_abs",),
+                             fixed={"eps_rel": 0.0, "eps_primal_inf": 1e-6},
                              max_iterations=("max_iter", 10000)),
     "piqp": SolverSettings(tolerance=("eps_abs", "eps_rel"), max_iterations=("max_iter", 250)),
     "highs": SolverSettings(
@@ -143,6 +157,8 @@ class QpsolversBackend(Backend):
     def _one(self, P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray, A: np.ndarray,
              b: np.ndarray, init: np.ndarray | None, settings: dict[str, Any]) -> Any:
         prob = self._qp.Problem(P, q, G if G.size else None, h if h.size else None, A, b)
+        if self.solver_name == "proxqp":
+            return _proxqp_solve(prob, init, settings)
         with warnings.catch_warnings(), _quiet_first_highs(self.solver_name):
             warnings.simplefilter("ignore")
             return self._qp.solve_problem(prob, solver=self.solver_name, initvals=init, **settings)
@@ -177,9 +193,17 @@ class QpsolversBackend(Backend):
         prev = None
         for i in range(N):
             t = time.perf_counter()
-            sol = self._one(P, q[i], problem.G[i], problem.h[i], problem.A[i], problem.b[i],
-                            prev if (options.warm_start and self.capabilities.warm_start) else None,
+            # Solved in units of the load for the solvers in LOAD_SCALED: x = s y.
+            s_i = (max(1.0, np.abs(problem.b[i]).max(initial=0.0),
+                       np.abs(problem.h[i]).max(initial=0.0))
+                   if self.solver_name in LOAD_SCALED else 1.0)
+            sol = self._one(P, q[i] / s_i, problem.G[i], problem.h[i] / s_i, problem.A[i],
+                            problem.b[i] / s_i,
+                            prev / s_i if (prev is not None and options.warm_start
+                                           and self.capabilities.warm_start) else None,
                             settings)
+            if s_i != 1.0 and sol.x is not None:
+                sol.x = np.asarray(sol.x) * s_i
             elapsed = time.perf_counter() - t
             b_t = float(getattr(sol, "build_time", 0.0) or 0.0)
             s_t = float(getattr(sol, "solve_time", 0.0) or 0.0)
@@ -204,6 +228,41 @@ class QpsolversBackend(Backend):
                     st = Status.infeasible if (v is not None and v > 1e-7) else Status.failed
             status.append(st)
         return ForceSolution(out, status_array(status), iters, build, solve, self.solver, self.version())
+
+
+def _proxqp_solve(prob: Any, init: np.ndarray | None, settings: dict[str, Any]) -> Any:
+    """Solve a ``qpsolvers.Problem`` with proxsuite's ``proxqp.dense.QP``, all settings honoured.
+
+    Returns a ``qpsolvers.Solution`` filled as qpsolvers' own ProxQP adapter fills it
+    (``found`` only for PROXQP_SOLVED, the native ``info`` under ``extras``).
+    """
+    import qpsolvers
+    from proxsuite import proxqp
+
+    n = prob.P.shape[0]
+    A = prob.A if prob.A is not None else np.zeros((0, n))
+    b = prob.b if prob.b is not None else np.zeros(0)
+    G = prob.G if prob.G is not None else np.zeros((0, n))
+    h = prob.h if prob.h is not None else np.zeros(0)
+    qp = proxqp.dense.QP(n, A.shape[0], G.shape[0])
+    for key, value in settings.items():
+        setattr(qp.settings, key, value)
+    if init is not None:
+        qp.settings.initial_guess = proxqp.InitialGuess.WARM_START
+    t0 = time.perf_counter()
+    qp.init(prob.P, prob.q, A, b, G, np.full(G.shape[0], -1e20), h)
+    t1 = time.perf_counter()
+    if init is not None:
+        qp.solve(init, None, None)
+    else:
+        qp.solve()
+    t2 = time.perf_counter()
+    sol = qpsolvers.Solution(prob)
+    sol.extras = {"info": qp.results.info}
+    sol.found = qp.results.info.status == proxqp.QPSolverOutput.PROXQP_SOLVED
+    sol.x = np.array(qp.results.x)
+    sol.build_time, sol.solve_time = t1 - t0, t2 - t1
+    return sol
 
 
 _HIGHS_GREETED = False
