@@ -589,13 +589,15 @@ class ComparisonRequest(_Model):
     def _one(self) -> ComparisonRequest:
         if (self.plan is None) == (self.allocation is None):
             raise ValueError("plan: give exactly one of `plan` or `allocation`")
-        if self.reference is None:  # the first installed backend that can solve it
-            from planner.backends import default_backend
-
+        if self.reference is None:
+            # planner.backends.default_backend's rule, spelled out here because the backends
+            # import this module: closed-form solves planar pairs (not `weighted`).
             inner = self.plan if self.plan is not None else self.allocation
-            dim = 2 if self.allocation is None else len(self.allocation.force)
-            count = 2 if self.allocation is None else len(self.allocation.contacts)
-            self.reference = default_backend(dim, count, inner.objective.kind)
+            assert inner is not None
+            pair = self.allocation is None or (len(self.allocation.force) == 2
+                                               and len(self.allocation.contacts) == 2)
+            self.reference = ("closed-form" if pair and inner.objective.kind != "weighted"
+                              else "cvxpy:CLARABEL")
         return self
 
 
