@@ -20,6 +20,7 @@ import numpy as np
 from controller.layout import ARM, PARAMS
 from planner import arms as _arms
 from planner.arms import DEFAULT_ELBOWS, ArmParams, robot1, robot2
+from planner.shapes import Circle, SupportShape
 
 __all__ = ["ArmParams", "Ball", "System", "robot1", "robot2"]
 
@@ -29,21 +30,30 @@ CASADI = SimpleNamespace(cos=ca.cos, sin=ca.sin, sqrt=ca.sqrt, atan2=ca.atan2)
 
 @dataclass(frozen=True)
 class Ball:
-    """The held object: a disc (ball in the vertical plane).
+    """The held object: a disc (ball in the vertical plane) or any smooth convex body.
 
     radius R [m], mass m_O [kg], inertia M_O about its centre [kg m^2] (default
     (2/3) m R^2, a thin spherical shell such as a soccer ball), friction
-    coefficient mu [-] of Eq. (16).
+    coefficient mu [-] of Eq. (16). ``shape``: the boundary's support function
+    (:class:`planner.shapes.SupportShape`); None is the disc of radius R. For
+    another shape, ``radius`` is only its mean support radius (what the circle-based
+    sensor noise model and link clearance use).
     """
 
     radius: float = 0.11
     mass: float = 0.43
     inertia: float | None = None
     mu: float = 0.5
+    shape: SupportShape | None = None
 
     @property
     def I(self) -> float:
         return self.inertia if self.inertia is not None else 2.0 / 3.0 * self.mass * self.radius**2
+
+    @property
+    def support(self) -> SupportShape:
+        """The boundary's support function (a :class:`~planner.shapes.Circle` for a disc)."""
+        return self.shape if self.shape is not None else Circle(self.radius)
 
 
 @dataclass(frozen=True)
@@ -65,19 +75,26 @@ class System:
 
     @classmethod
     def from_request(cls, request, palm_half_length: float = 0.075) -> System:
-        """The system a validated :class:`planner.models.PlanRequest` describes (circle only)."""
+        """The system a validated :class:`planner.models.PlanRequest` describes (any shape)."""
         from planner.models import CircleShape
+        from planner.shapes import shape_from_model
 
         obj = request.object
-        if not isinstance(obj.shape, CircleShape):
-            from controller.errors import ScenarioError
+        if isinstance(obj.shape, CircleShape):
+            radius, shape = obj.shape.radius, None
+        else:
+            shape = shape_from_model(obj.shape)
+            try:
+                shape.rolling_terms(0.0)  # refuses a shape the rolling series cannot hold
+            except ValueError as exc:
+                from controller.errors import ScenarioError
 
-            raise ScenarioError("request.object.shape.kind",
-                                f"the simulator models a ball (circle), got {obj.shape.kind!r}")
+                raise ScenarioError("request.object.shape", str(exc)) from None
+            radius = shape.mean_radius
         r = request.robots
         return cls(arm1=r.arm1.params(), arm2=r.arm2.params(),
-                   ball=Ball(radius=obj.shape.radius, mass=obj.mass, inertia=obj.inertia_value(),
-                             mu=request.friction_coefficient),
+                   ball=Ball(radius=radius, mass=obj.mass, inertia=obj.inertia_value(),
+                             mu=request.friction_coefficient, shape=shape),
                    gravity=tuple(request.gravity), palm_half_length=palm_half_length,
                    elbows=(r.arm1.elbow, r.arm2.elbow))
 

@@ -23,11 +23,12 @@ import numpy as np
 
 from controller.actuators import Actuators
 from controller.arms import System
+from controller.contact import rolling_constants
 from controller.control import NonlinearController, Reference
 from controller.errors import PlanRefused
 from controller.plan_source import InProcessPlanSource, plan_arrays
 from controller.plant import Plant, PlantState
-from controller.reference import ReferenceTable, disc_e12, reference_table
+from controller.reference import ReferenceTable, reference_table
 from controller.scenario import DEFAULT_PAPER_SQUEEZE, Scenario
 from controller.sensors import Sensors
 from controller.task_space import TaskSpaceModel
@@ -111,8 +112,8 @@ class PaperController:
         # the controller's model knows the wrench of Eq. (6) the plan assumes
         self.ctrl.model.wrench = ref.wrench
         self.ctrl.model.wrench_dot = ref.wrench_dot
-        e12_m, _ = disc_e12(obs.zeta[3], obs.zeta[4])
-        e12_d, e12_d_dot = disc_e12(ref.zeta[3], ref.zeta[4], ref.zeta_dot[3], ref.zeta_dot[4])
+        e12_m, _ = self.ctrl.model.contact_direction(obs.zeta)  # any convex shape
+        e12_d, e12_d_dot = self.ctrl.model.contact_direction(ref.zeta, ref.zeta_dot)
         f_r = grasp.resultant_force(m, ref.zeta_ddot[:2], g, ref.wrench[:2])  # model's mass
         f_r_dot = grasp.resultant_force(m, ref.zeta_dddot[:2], 0 * g, ref.wrench_dot[:2])
         y2_d = float(grasp.f1_e12_setpoint(ref.f_cc_d, f_r, e12_m))  # Eq. (38)
@@ -219,7 +220,7 @@ def setup(sc: Scenario, plan_source=None, controller=None) -> Setup:
     # initial configuration: planned, contacts at the palm centres (d_i = 0)
     zeta0 = ref.zeta[0].copy()
     zeta0[:3] += np.asarray(sc.initial_offset)
-    c = -R * (zeta0[2] - zeta0[3:5])  # d_i = R (phi_O - phi_i) + c_i = 0
+    c = rolling_constants(true.ball.support, zeta0)  # d_i = 0 (disc: c_i = -R (phi_O - phi_i))
     branches = true.elbows
     plant_model = TaskSpaceModel(true, c, branches)
     plant_model.wrench = ref.wrench[0]
@@ -243,7 +244,7 @@ def setup(sc: Scenario, plan_source=None, controller=None) -> Setup:
                                feedforward_phi=sc.feedforward_phi,
                                position_integral=sc.position_integral)
     if controller is None:
-        e12_0, _ = disc_e12(zeta0[3], zeta0[4])
+        e12_0, _ = model.contact_direction(zeta0)
         f_r0 = grasp.resultant_force(est.ball.mass, zeta_ddot0[:2], g, ref.wrench[0, :2])
         y2_0 = float(grasp.f1_e12_setpoint(squeeze, f_r0, e12_0))  # Eq. (38)
         tau0 = ctrl.holding_torque(zeta0, y2_0, zeta_dot0, zeta_ddot0)

@@ -1,7 +1,7 @@
-"""The plant: two arms and a ball in closed chain, integrated in full coordinates.
+"""The plant: two arms and a convex object in closed chain, integrated in full coordinates.
 
 Eqs. (5)-(6) of Paljug, Yun, Kumar 1992 with the rolling constraints of
-:mod:`controller.contact`. At every evaluation the contact forces come out of
+:mod:`controller.contact` (any :class:`planner.shapes.SupportShape`; a disc by default). At every evaluation the contact forces come out of
 the constrained equations (a KKT solve):
 
     [ M  -A' ] [ q_ddot ]   [ B tau + tau_f - h                   ]
@@ -29,9 +29,19 @@ import casadi as ca
 import numpy as np
 
 from controller.arms import System
-from controller.contact import NC, NQ, NW, B_matrix, constraints, mass_and_bias, palm_quantities
+from controller.contact import (
+    NC,
+    NQ,
+    NW,
+    B_matrix,
+    constraints,
+    mass_and_bias,
+    palm_quantities,
+    shape_key,
+)
 from controller.layout import PARAMS, Layout
 from planner import grasp
+from planner.shapes import SupportShape
 
 #: Input of the compiled plant functions.
 X = Layout(q=NQ, qd=NQ, tau=6, p=PARAMS.size, c=2, alpha=1, w=NW)
@@ -41,9 +51,9 @@ ACC = Layout(qdd=NQ, lam=NC, n1=2, t1=2, P1=2, d1=1, n2=2, t2=2, P2=2, d2=1, C=N
 PROJ = Layout(q=NQ, qd=NQ, C=NC)
 
 
-def _kkt(q, qd, tau_total, p, c, alpha, w):
+def _kkt(q, qd, tau_total, p, c, alpha, w, shape=None):
     """Symbolic KKT solve by the Schur complement (M is block diagonal, cheap to invert)."""
-    C = constraints(q, p, c)
+    C = constraints(q, p, c, shape)
     A = ca.jacobian(C, q)
     Adqd = ca.jtimes(A @ qd, q, qd)  # A_dot q_dot
     M, h = mass_and_bias(q, qd, p, w)
@@ -57,12 +67,15 @@ def _kkt(q, qd, tau_total, p, c, alpha, w):
     return C, A, M, Minv, qdd, lam
 
 
-def build_full_model():
-    """Compile the plant: x of layout :data:`X` -> :data:`ACC`, :data:`PROJ`, kinetic energy."""
+def build_full_model(shape: SupportShape | None = None):
+    """Compile the plant: x of layout :data:`X` -> :data:`ACC`, :data:`PROJ`, kinetic energy.
+
+    ``shape``: the body's support function (None: the disc of the parameter R).
+    """
     x, v = X.symbols()
     q, qd, p, c = v["q"], v["qd"], v["p"], v["c"]
-    C, A, M, Minv, qdd, lam = _kkt(q, qd, v["tau"], p, c, v["alpha"], v["w"])
-    (n1, t1, P1, d1), (n2, t2, P2, d2) = palm_quantities(q, p, c)
+    C, A, M, Minv, qdd, lam = _kkt(q, qd, v["tau"], p, c, v["alpha"], v["w"], shape)
+    (n1, t1, P1, d1), (n2, t2, P2, d2) = palm_quantities(q, p, c, shape)
     acc = ca.Function("plant_accelerations", [x], [ACC.stack(
         qdd=qdd, lam=lam, n1=n1, t1=t1, P1=P1, d1=d1, n2=n2, t2=t2, P2=P2, d2=d2, C=C)])
     # projection: one Gauss-Newton step on C(q) = 0, mass-weighted projection of q_dot
@@ -73,14 +86,15 @@ def build_full_model():
     return acc, proj, energy
 
 
-_FULL = None
+_FULL: dict = {}
 
 
-def full_model():
-    global _FULL
-    if _FULL is None:
-        _FULL = build_full_model()
-    return _FULL
+def full_model(shape: SupportShape | None = None):
+    """The compiled plant functions for a shape (cached; one for every disc)."""
+    key = shape_key(shape)
+    if key not in _FULL:
+        _FULL[key] = build_full_model(key)
+    return _FULL[key]
 
 
 @dataclass
@@ -188,7 +202,8 @@ class Plant:
         self.alpha = baumgarte
         from controller._casadi import FastFunction
 
-        acc, proj, self.kin = full_model()
+        self.shape = system.ball.shape  # None: the disc of radius R
+        acc, proj, self.kin = full_model(self.shape)
         self.acc, self.proj = FastFunction(acc), FastFunction(proj)
         self.B = np.asarray(B_matrix())
         self.events = EventLog()
@@ -312,4 +327,4 @@ class Plant:
         """A(q) = dC/dq (4x9), exact (AD)."""
         from controller.contact import constraint_jacobian
 
-        return np.asarray(constraint_jacobian(q, self.p, self.c))
+        return np.asarray(constraint_jacobian(q, self.p, self.c, self.shape))

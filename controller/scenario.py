@@ -44,6 +44,7 @@ from controller.errors import ScenarioError, field_path
 from planner.errors import ProblemError
 from planner.models import CircleShape, PlanRequest, as_request
 from planner.paper import paper_request
+from planner.shapes import shape_from_model
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 PAPER_REQUEST: dict[str, Any] = paper_request()  # examples/paper.json, Section 5.1
@@ -70,7 +71,7 @@ class Scenario:
     ----------
     name: a label for outputs.
     request: the plan request (a JSON object of :class:`planner.models.PlanRequest`);
-        the simulator holds a ball, so its object must be a circle.
+        any convex shape the planner takes (circle, ellipse) is simulated.
     duration: simulated time [s]; None: the plan's span.
     control_rate: rate of the digital controller [Hz].
     substeps: RK4 steps of the plant per control period.
@@ -134,9 +135,11 @@ class Scenario:
             if not field and ": " in message:  # ... names its field in the message
                 field, message = message.split(": ", 1)
             raise ScenarioError(f"request.{field}" if field else "request", message) from None
-        if not isinstance(req.object.shape, CircleShape):
-            raise ScenarioError("request.object.shape.kind", "the simulator holds a ball: "
-                                f"only 'circle' is simulated, got {req.object.shape.kind!r}")
+        if not isinstance(req.object.shape, CircleShape):  # any convex shape rolls (issue 10)
+            try:
+                shape_from_model(req.object.shape).rolling_terms(0.0)
+            except ValueError as exc:  # too elongated for the rolling series
+                raise ScenarioError("request.object.shape", str(exc)) from None
         object.__setattr__(self, "plan_request", req)
 
     def to_dict(self) -> dict:

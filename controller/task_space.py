@@ -7,9 +7,11 @@
 
 How it is built. With rolling the system is holonomic of mobility 5, so the
 full coordinates are an explicit function ``q = q(zeta)``: the palm centre is
-``E_i = r_O - R n_i - d_i t_i`` with ``d_i = R (phi_O - phi_i) + c_i`` and the
-joint angles follow from the analytic inverse kinematics on the chosen elbow
-branch. Then ``q_dot = J zeta_dot``, ``q_ddot = J zeta_ddot + J_dot zeta_dot``
+``E_i = r_O - h(psi_i) n_i - (c_i - int_pi^psi_i h) t_i`` (the rolling constraints of
+:mod:`controller.contact` solved for E_i, ``psi_i = phi_i - phi_O + pi``; for a disc
+``E_i = r_O - R n_i - d_i t_i`` with ``d_i = R (phi_O - phi_i) + c_i``, Section 2.3)
+and the joint angles follow from the analytic inverse kinematics on the chosen
+elbow branch. Then ``q_dot = J zeta_dot``, ``q_ddot = J zeta_ddot + J_dot zeta_dot``
 and projecting Eqs. (5)-(6) onto the constraint manifold (``J' A' = 0``)
 eliminates the contact forces:
 
@@ -33,8 +35,18 @@ import casadi as ca
 import numpy as np
 
 from controller.arms import System, inverse_kinematics, unpack
-from controller.contact import NW, B_matrix, constraint_jacobian, mass_and_bias, palm_quantities
+from controller.contact import (
+    NW,
+    B_matrix,
+    constraint_jacobian,
+    mass_and_bias,
+    object_shape,
+    palm_quantities,
+    rolling_terms,
+    shape_key,
+)
 from controller.layout import PARAMS, Layout
+from planner import grasp
 
 #: Input of the compiled model functions: task-space state, torques, parameters, rolling
 #: constants c_i and the external wrench W of Eq. (6).
@@ -47,29 +59,32 @@ TERMS = Layout(f=5, g=(5, 6), a=2, b=(2, 6), a2=2, b2=(2, 6), e12=2, q=9, qd=9, 
 CONTROL = Layout(Phi=(6, 6), L=6, z3=5, y2=1, F1=2, F2=2, e12=2)
 
 
-def q_of_zeta(zeta, p, c, branches):
-    """Full coordinates q (9,) of a task-space point, and the IK cosines (for reach checks)."""
+def q_of_zeta(zeta, p, c, branches, shape=None):
+    """Full coordinates q (9,) of a task-space point, and the IK cosines (for reach checks).
+
+    ``shape``: the body's support function (None: the disc of the parameter R).
+    """
     a1, a2, obj = unpack(p)
+    body = object_shape(shape, obj)
     r = zeta[0:2]
-    R = obj["R"]
     ths, cos2 = [], []
     for k, arm in enumerate((a1, a2)):
         phi = zeta[3 + k]
         n = ca.vertcat(ca.cos(phi), ca.sin(phi))
         t = ca.vertcat(-ca.sin(phi), ca.cos(phi))
-        d = R * (zeta[2] - phi) + c[k]  # Section 2.3
-        E = r - R * n - d * t
+        h, _dh, rolled = rolling_terms(body, phi - zeta[2])
+        E = r - h * n - (c[k] - rolled) * t  # C_n,i = C_t,i = 0 solved for E_i
         th, c2 = inverse_kinematics(E, phi, arm, branches[k])
         ths.append(th)
         cos2.append(c2)
     return ca.vertcat(ths[0], ths[1], zeta[0:3]), ca.vertcat(*cos2)
 
 
-def build_task_space(branches: tuple[int, int]):
+def build_task_space(branches: tuple[int, int], shape=None):
     """Compile the task-space model and the Lie derivatives the controller needs."""
     x, v = X.symbols()
     zeta, zd, tau, p, c, w = v["zeta"], v["zeta_dot"], v["tau"], v["p"], v["c"], v["w"]
-    q, cos2 = q_of_zeta(zeta, p, c, branches)
+    q, cos2 = q_of_zeta(zeta, p, c, branches, shape)
     J = ca.jacobian(q, zeta)
     qd = J @ zd
     Jdzd = ca.jtimes(qd, zeta, zd)  # J_dot zeta_dot
@@ -80,9 +95,9 @@ def build_task_space(branches: tuple[int, int]):
     g = ca.solve(U, J.T @ B)  # Eq. (7)
     zdd = f + g @ tau
     qdd = J @ zdd + Jdzd
-    A = constraint_jacobian(q, p, c)
+    A = constraint_jacobian(q, p, c, shape)
     lam = ca.solve(A @ A.T, A @ (M @ qdd + h - B @ tau))  # Eqs. (12)-(13)
-    (n1, t1, P1, _), (n2, t2, P2, _) = palm_quantities(q, p, c)
+    (n1, t1, P1, _), (n2, t2, P2, _) = palm_quantities(q, p, c, shape)
     F1 = lam[0] * n1 + lam[1] * t1
     F2 = lam[2] * n2 + lam[3] * t2
     a = ca.substitute(F1, tau, ca.DM.zeros(6))
@@ -113,10 +128,11 @@ def build_task_space(branches: tuple[int, int]):
 _CACHE: dict = {}
 
 
-def compiled(branches: tuple[int, int]):
-    key = tuple(int(b) for b in branches)
+def compiled(branches: tuple[int, int], shape=None):
+    """The compiled model for elbow branches and a shape (cached; one for every disc)."""
+    key = (tuple(int(b) for b in branches), shape_key(shape))
     if key not in _CACHE:
-        _CACHE[key] = build_task_space(key)
+        _CACHE[key] = build_task_space(*key)
     return _CACHE[key]
 
 
@@ -152,7 +168,8 @@ class TaskSpaceModel:
         self.branches = tuple(int(b) for b in branches)
         from controller._casadi import FastFunction
 
-        model, control = compiled(self.branches)
+        self.shape = system.ball.shape  # None: the disc of radius R
+        model, control = compiled(self.branches, self.shape)
         self._model, self._control = FastFunction(model), FastFunction(control)
 
     def terms(self, zeta, zeta_dot) -> TaskSpaceTerms:
@@ -179,3 +196,32 @@ class TaskSpaceModel:
 
     def q(self, zeta) -> np.ndarray:
         return self.terms(zeta, np.zeros(5)).q
+
+    def contact_direction(self, zeta, zeta_dot=None) -> tuple[np.ndarray, np.ndarray]:
+        """e12 (unit P_1 -> P_2) and its rate [1/s] at a task-space point, for any shape.
+
+        The contacts are P_i = r_O - h(psi_i) n_i - h'(psi_i) t_i (:mod:`controller.contact`),
+        psi_i = phi_i - phi_O + pi. Written as P_2 - P_1 = h_1 (Q_2 - Q_1) with
+        Q_1 = -(n_1 + k_1 t_1), Q_2 = -s (n_2 + k_2 t_2), k_i = h'_i / h_i, s = h_2 / h_1:
+        the direction does not depend on the positive factor h_1, and for a disc
+        (k = 0, s = 1) this is :func:`controller.reference.disc_e12` to the last bit.
+        Rates from n_i' = phi_i' t_i, t_i' = -phi_i' n_i and h''.
+        """
+        z = np.asarray(zeta, dtype=float)
+        zd = np.zeros(5) if zeta_dot is None else np.asarray(zeta_dot, dtype=float)
+        shape = self.system.ball.support
+        Q, Qd, hs = [], [], []
+        for i in (3, 4):
+            n = np.array([np.cos(z[i]), np.sin(z[i])])
+            t = np.array([-n[1], n[0]])
+            psi, psi_dot = z[i] - z[2] + np.pi, zd[i] - zd[2]
+            h, h1, h2 = (float(shape.h(psi, k)) for k in range(3))
+            k, k_dot = h1 / h, (h2 / h - (h1 / h) ** 2) * psi_dot
+            hs.append((h, h1 * psi_dot))
+            Q.append(n + k * t)
+            Qd.append(zd[i] * t + k_dot * t - k * zd[i] * n)
+        (ha, ha_dot), (hb, hb_dot) = hs
+        s, s_dot = hb / ha, (hb_dot * ha - hb * ha_dot) / ha**2
+        q1, q2 = -Q[0], -(s * Q[1])
+        q1_dot, q2_dot = -Qd[0], -(s_dot * Q[1] + s * Qd[1])
+        return grasp.e12(q1, q2), grasp.e12_rate(q1, q2, q1_dot, q2_dot)

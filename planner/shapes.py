@@ -24,6 +24,9 @@ import numpy as np
 
 from planner.models import CircleShape, EllipseShape
 
+#: Harmonics (in cos 2k psi) of an ellipse's support function in the rolling integral.
+FOURIER_TERMS = 48
+
 
 @dataclass(frozen=True)
 class SupportShape:
@@ -44,6 +47,19 @@ class SupportShape:
         c, s = np.cos(psi), np.sin(psi)
         return np.stack([h * c - dh * s, h * s + dh * c], axis=-1)
 
+    def rolling_terms(self, chi, xp=np):
+        """h, h' at psi = pi + chi and the integral of h from pi to pi + chi, over ``xp``.
+
+        ``chi = phi_i - phi_O`` [rad] is the palm angle relative to the body, so
+        ``psi = chi + pi`` is the body-frame outward normal angle at palm i's contact
+        (the planner's convention, :mod:`planner.reach`). The integral gives the
+        rolling constraint of the controller (:mod:`controller.contact`): the arc
+        length rolled is ``s = h' + int h dpsi``, ``ds = (h + h'') dpsi``. ``xp`` is any
+        namespace with cos, sin, sqrt (numpy, or CasADi SX for the compiled models).
+        Returns (h [m], h' [m], int_pi^psi h [m rad]).
+        """
+        raise NotImplementedError  # pragma: no cover - abstract
+
     def boundary_dpsi(self, psi: np.ndarray) -> np.ndarray:
         """d b / d psi = (h + h'') e_perp, shape (..., 2) [m/rad]."""
         psi = np.asarray(psi, dtype=float)
@@ -53,11 +69,17 @@ class SupportShape:
 
 @dataclass(frozen=True)
 class Circle(SupportShape):
+    """h(psi) = R. ``radius`` may be a symbolic (CasADi) scalar in :meth:`rolling_terms`."""
+
     radius: float
 
     def h(self, psi, order=0):
         psi = np.asarray(psi, dtype=float)
         return np.full_like(psi, self.radius) if order == 0 else np.zeros_like(psi)
+
+    def rolling_terms(self, chi, xp=np):
+        """(R, 0, R chi): the disc's rolled arc length R chi (Section 2.3)."""
+        return self.radius, 0.0, self.radius * chi
 
 
 @dataclass(frozen=True)
@@ -87,6 +109,41 @@ class Ellipse(SupportShape):
         if order == 3:
             return (d3u - 6 * h1 * h2) / (2 * h)
         raise ValueError(f"order must be 0..3, got {order}")
+
+    @property
+    def fourier(self) -> np.ndarray:
+        """Coefficients A_k of h(psi) = A_0 + sum_k A_k cos(2 k psi), k = 0..FOURIER_TERMS [m].
+
+        h is even and pi-periodic; its coefficients fall as ((a - b) / (a + b))^k, so the
+        series (from numpy's real FFT of h on a fine grid) is exact to round-off for
+        moderate aspect ratios; a tail above 1e-14 a is refused, terms below 1e-16 a (FFT round-off) dropped.
+        """
+        n = 4 * FOURIER_TERMS
+        psi = np.pi * np.arange(n) / n
+        c = np.fft.rfft(self.h(psi)).real / n
+        c[1:] *= 2
+        tail = np.max(np.abs(c[FOURIER_TERMS:]))
+        if tail > 1e-14 * max(self.a, self.b):
+            raise ValueError(f"ellipse ({self.a}, {self.b}) is too elongated for the "
+                             f"{FOURIER_TERMS}-term rolling series (tail {tail:.1e} m)")
+        keep = np.nonzero(np.abs(c[:FOURIER_TERMS]) > 1e-16 * max(self.a, self.b))[0]
+        return c[:keep[-1] + 1]  # the terms that matter (about 20 for a / b = 1.44)
+
+    def rolling_terms(self, chi, xp=np):
+        """h, h' at pi + chi (closed form) and int_pi^(pi+chi) h (its Fourier series).
+
+        With h = A_0 + sum A_k cos 2k psi, int_pi^(pi+chi) h = A_0 chi + sum A_k sin(2k chi)/(2k).
+        """
+        p = 0.5 * (self.a**2 + self.b**2)
+        q = 0.5 * (self.a**2 - self.b**2)
+        c2, s2 = xp.cos(2 * chi), xp.sin(2 * chi)  # cos 2 psi = cos 2 chi (psi = chi + pi)
+        h = xp.sqrt(p + q * c2)
+        dh = -q * s2 / h
+        A = self.fourier
+        integral = A[0] * chi
+        for k in range(1, len(A)):
+            integral = integral + A[k] / (2 * k) * xp.sin(2 * k * chi)
+        return h, dh, integral
 
 
 def shape_from_model(model: CircleShape | EllipseShape) -> SupportShape:

@@ -40,8 +40,8 @@ MALFORMED = {
     "seed_negative": ({"seed": -1}, "seed"),
     "base_unknown": ({"base": "moon"}, "base"),
     "request_not_object": ({"request": "paper"}, "request"),
-    "ellipse_not_simulated": ({"request": {"object": {"shape": {
-        "kind": "ellipse", "semi_axes": [0.1, 0.12]}}}}, "request.object.shape"),
+    "ellipse_too_elongated": ({"request": {"object": {"shape": {
+        "kind": "ellipse", "semi_axes": [0.5, 0.1]}}}}, "request.object.shape"),
     "radius_negative": ({"request": {"object": {"shape": {"kind": "circle", "radius": -0.1}}}},
                         "request.object.shape"),
     "mass_zero": ({"request": {"object": {"mass": 0}}}, "request.object.mass"),
@@ -97,12 +97,12 @@ def test_missing_scenario_file_and_bad_flag_value(tmp_path, capsys):
 def test_console_script_answers_a_bad_file_with_one_line(tmp_path):
     """The installed command, in its own process: no traceback, exit 2."""
     f = _write(tmp_path, "bad", {"request": {"object": {"shape": {"kind": "ellipse",
-                                                                  "semi_axes": [0.1, 0.2]}}}})
+                                                                  "semi_axes": [0.5, 0.1]}}}})
     exe = Path(sys.executable).with_name("rolling-contacts")
     p = subprocess.run([str(exe), "simulate", "--scenario", str(f), "-o", str(tmp_path / "o")],
                        capture_output=True, text=True, timeout=120, check=False)
     assert p.returncode == 2
-    assert p.stderr.count("\n") == 1 and "request.object.shape.kind" in p.stderr
+    assert p.stderr.count("\n") == 1 and "request.object.shape" in p.stderr
 
 
 def test_scenario_errors_are_planner_errors_with_the_field():

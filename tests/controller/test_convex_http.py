@@ -1,0 +1,86 @@
+"""An ellipse scenario planned by the real service (uvicorn over loopback) and simulated.
+
+``rolling-contacts simulate --scenario FILE --service URL`` runs an ellipse
+(semi-axes 0.13 m, 0.09 m) end to end, and the plan over HTTP drives the same
+closed loop as the in-process planner (every logged column to 1e-9).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+
+from controller.plan_source import HttpPlanSource, InProcessPlanSource
+from controller.simulate import PAPER_REQUEST, from_dict, run
+
+BIN = Path(sys.executable).parent
+
+
+def _scenario() -> dict:
+    req = copy.deepcopy(PAPER_REQUEST)
+    req["object"]["shape"] = {"kind": "ellipse", "semi_axes": [0.13, 0.09]}
+    req["trajectory"]["duration"] = 0.3
+    return {"base": "paper", "request": req, "duration": 0.2}
+
+
+@pytest.fixture(scope="module")
+def server():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen(
+        [str(BIN / "rolling-contacts"), "serve", "--host", "127.0.0.1", "--port", str(port),
+         "--log-level", "warning"],
+        env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            if proc.poll() is not None:
+                pytest.fail(f"server exited: {proc.stdout.read().decode()[-2000:]}")
+            try:
+                if httpx.get(f"{url}/readyz", timeout=1).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            if time.monotonic() > deadline:
+                pytest.fail("server not ready after 60 s")
+            time.sleep(0.1)
+        yield url
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
+def test_ellipse_simulated_over_http_matches_in_process(server, tmp_path):
+    f = tmp_path / "ellipse.json"
+    f.write_text(json.dumps(_scenario()))
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [str(BIN / "rolling-contacts"), "simulate", "--scenario", str(f), "--service", server,
+         "--no-progress", "-o", str(out)],
+        capture_output=True, text=True, timeout=600, check=False)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["slip_events"] == 0 and metrics["separation_events"] == 0
+    assert metrics["max_constraint_drift_m"] < 1e-9
+
+    sc = from_dict(_scenario())
+    over_http = run(sc, HttpPlanSource(server), progress=False)
+    in_process = run(sc, InProcessPlanSource(), progress=False)
+    assert over_http.plant.system.ball.shape is not None
+    for key, value in in_process.traj.items():
+        np.testing.assert_allclose(over_http.traj[key], value, rtol=0, atol=1e-9, err_msg=key)
