@@ -18,14 +18,15 @@ The palm coordinate of the contact, measured from the palm centre, is then
 ``d_i = t_i . (P_i - E_i) = c_i - (h'(psi_i) + int_pi^psi_i h)``, so
 ``d_i_dot = -(h + h'')(psi_i) psi_i_dot``: the contact moves along the palm at the
 rate it moves along the body's boundary (arc length ``ds = (h + h'') dpsi``,
-radius of curvature h + h''), which is rolling without slip (checked in the
-tests by the velocity of the two material points at the contact). For a disc
+radius of curvature h + h''), which is rolling without slip: Eq. (2) with
+v_rel = 0 (checked in the tests by the velocity of the two material points at the
+contact, and by d_i' against (h + h'') psi_i'). For a disc
 (h = R) this is ``d_i = R (phi_O - phi_i) + c_i``, Section 2.3.
 
 Equations of motion ``M(q) q_ddot + h(q, q_dot) = B tau + A(q)' lambda`` with
 ``M = diag(D_1, D_2, D_O)`` (Eqs. (5), (6)) and ``A = dC/dq``. The generalised
 constraint force on the object is ``[f_i; (P_i - r_O) x f_i]``, exactly a
-force ``f_i = lambda_n,i n_i + lambda_t,i t_i`` through ``P_i`` (the h' terms of the
+force ``f_i = lambda_n,i n_i + lambda_t,i t_i`` through ``P_i``, Eq. (4) (the h' terms of the
 normal-angle derivatives cancel because the palm line is tangent at P_i):
 ``lambda_n,i = f_i . n_i`` is the normal force of Eq. (15) and ``lambda_t,i``
 the tangential force of Eq. (16).
@@ -79,7 +80,7 @@ def constraints(q, p, c, shape: SupportShape | None = None):
         E, n, t, phi = palm_frame(th, arm)
         h, _dh, rolled = rolling_terms(body, phi - po[2])
         out.append(ca.dot(n, r - E) - h)  # palm plane through the contact point
-        out.append(ca.dot(t, r - E) + rolled - ci)  # rolling without slip
+        out.append(ca.dot(t, r - E) + rolled - ci)  # rolling without slip, Eq. (2)
     return ca.vertcat(*out)
 
 
