@@ -109,16 +109,16 @@ def joint_angles_by_ik(pose: np.ndarray, phi1: np.ndarray, phi2: np.ndarray,
     """
     import casadi as ca
 
-    from controller.simulate import BRANCHES
     from controller.task_space import q_of_zeta
 
     system = system or System()
     R = system.ball.radius
+    branches = system.elbows  # the elbows of planner.arms (DEFAULT_ELBOWS unless set)
     pose = np.asarray(pose, dtype=float)
     zeta = np.column_stack([pose, phi1, phi2])
     c = -R * (zeta[0, 2] - zeta[0, 3:5])  # d_i(0) = 0
     zs, ps, cs = ca.SX.sym("zeta", 5), ca.SX.sym("p", 33), ca.SX.sym("c", 2)
-    q, cos2 = q_of_zeta(zs, ps, cs, BRANCHES)
+    q, cos2 = q_of_zeta(zs, ps, cs, branches)
     f = ca.Function("ik", [zs, ps, cs], [q, cos2]).map(len(zeta))
     q_all, cos_all = (np.asarray(v) for v in f(zeta.T, system.vector(), c))
     bad = np.nonzero(np.any(np.abs(cos_all) > 1.0, axis=0))[0]
@@ -191,37 +191,19 @@ def scene_from_plan(plan: Any, system: System | None = None, title: str | None =
 
 # --------------------------------------------------------------------------------- runs
 
-#: How a column of the documented trajectory layout is found in today's trajectory.npz:
-#: (array name, column) of the simulator's ``Result.traj`` (see controller/simulate.py).
-_LEGACY_COLUMNS: dict[str, tuple[str, int | None]] = {
-    "t": ("t", None),
-    "x": ("zeta", 0), "y": ("zeta", 1), "phi_o": ("zeta", 2),
-    "x_d": ("zeta_d", 0), "y_d": ("zeta_d", 1), "phi_o_d": ("zeta_d", 2),
-    "phi1": ("zeta", 3), "phi2": ("zeta", 4),
-    "phi1_planned": ("zeta_d", 3), "phi2_planned": ("zeta_d", 4),
-    "f1_x": ("f1", 0), "f1_y": ("f1", 1), "f2_x": ("f2", 0), "f2_y": ("f2", 1),
-    "f_cc": ("f_cc", None), "f_cc_d": ("f_cc_d", None),
-    "friction_angle1": ("friction_angle", 0), "friction_angle2": ("friction_angle", 1),
-    **{f"tau{i}_{j}": ("tau_applied", 3 * (i - 1) + j - 1) for i in (1, 2) for j in (1, 2, 3)},
-    **{f"theta{i}_{j}": ("q", 3 * (i - 1) + j - 1) for i in (1, 2) for j in (1, 2, 3)},
-}
-
-
 def documented_columns(raw: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """A run's arrays (``Result.traj`` or trajectory.npz) by their documented column names.
 
-    Arrays that already carry the documented names pass through; today's layout is mapped
-    by :data:`_LEGACY_COLUMNS`. Arrays with no documented name (``y2_meas``, ...) are kept
-    under their own name.
+    trajectory.npz carries the documented columns (:data:`controller.output.COLUMNS`)
+    already, and they pass through; a ``Result.traj`` (``zeta``, ``q``, ...) is turned
+    into them by :func:`controller.output.columns`, the one mapping. One-dimensional
+    arrays with no documented name (``y2_meas``, ...) are kept under their own name.
     """
-    if "x" in raw and "phi1" in raw:
-        return {k: np.asarray(v, dtype=float) for k, v in raw.items() if np.ndim(v) == 1}
-    cols = {k: np.asarray(v, dtype=float) for k, v in raw.items()
-            if np.ndim(v) == 1 and k not in _LEGACY_COLUMNS}
-    for name, (src, j) in _LEGACY_COLUMNS.items():
-        if src in raw:
-            v = np.asarray(raw[src], dtype=float)
-            cols[name] = v if j is None else v[:, j]
+    from controller.output import columns
+
+    cols = {k: np.asarray(v, dtype=float) for k, v in raw.items() if np.ndim(v) == 1}
+    if "zeta" in raw and "x" not in raw:
+        cols.update(columns(raw))
     return cols
 
 
@@ -232,8 +214,7 @@ def load_run(run_dir: Path | str) -> tuple[dict[str, np.ndarray], dict[str, Any]
     phi2_planned, f1_x, f1_y, f2_x, f2_y, f_cc, f_cc_d, friction_angle1,
     friction_angle2, tau1_1..tau1_3, tau2_1..tau2_3, theta1_1..theta1_3,
     theta2_1..theta2_3`` (SI units, radians). A file that already has these names is
-    read as it is; today's layout (``zeta``, ``zeta_d``, ``q``, ...) is mapped by
-    :data:`_LEGACY_COLUMNS`. This is the one place that knows the file layout.
+    read as it is (:func:`documented_columns`).
     """
     run_dir = Path(run_dir)
     npz = run_dir / "trajectory.npz"

@@ -9,6 +9,7 @@ plan is one line on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import sys
 from pathlib import Path
@@ -48,6 +49,16 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--control-rate", dest="control_rate", type=float,
                    help="controller rate [Hz] (default 1000)")
     p.add_argument("--seed", type=int, help="seed of every random draw (experiment)")
+    p.add_argument("--plant", choices=("rigid", "mujoco"),
+                   help="rigid rolling model (default) or MuJoCo's contacts")
+    p.add_argument("--tactile-sensing", dest="tactile_sensing", choices=("off", "exact", "table1"),
+                   help="per-tick tactile contacts and the pose estimated from them (Section "
+                        "5.2); default: table1 on MuJoCo, off on the rigid plant")
+    p.add_argument("--animate", action=argparse.BooleanOptionalAction, default=None,
+                   help="write an animation of the run (default: on for the paper scenario)")
+    p.add_argument("--animation", default="animation.mp4", metavar="FILE",
+                   help="animation file name inside the output directory (.mp4 or .gif)")
+    p.add_argument("--animation-fps", type=float, default=25.0, help="animation frame rate")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("-o", "--output", required=True, type=Path, help="output directory")
     p.set_defaults(func=cmd_simulate)
@@ -61,6 +72,7 @@ def _fail(exc) -> int:
 
 
 def cmd_simulate(args) -> int:
+    from controller.errors import ScenarioError
     from controller.plan_source import HttpPlanSource, InProcessPlanSource
     from controller.simulate import make_scenario, preset, run, write_outputs
     from planner.errors import PlannerError
@@ -68,15 +80,23 @@ def cmd_simulate(args) -> int:
     try:
         sc = preset(args.scenario)
         overrides = {k: getattr(args, k) for k in ("feedforward_phi", "duration",
-                                                   "control_rate", "seed")
+                                                   "control_rate", "seed", "plant",
+                                                   "tactile_sensing")
                      if getattr(args, k, None) is not None}
         if overrides:
             sc = make_scenario(sc, **overrides)
         source = HttpPlanSource(args.service) if args.service else InProcessPlanSource()
+        animate = args.animate if args.animate is not None else args.scenario == "paper"
+        if animate and Path(args.animation).suffix.lower() not in (".mp4", ".gif"):
+            raise ScenarioError("animation", f"{args.animation!r}: the name must end in .mp4 "
+                                "or .gif")
+        if not (args.animation_fps > 0 and math.isfinite(args.animation_fps)):
+            raise ScenarioError("animation_fps", f"{args.animation_fps}: must be positive")
         result = run(sc, source, progress=not args.no_progress)
     except PlannerError as exc:
         return _fail(exc)
-    paths = write_outputs(result, args.output)
+    paths = write_outputs(result, args.output, animation=args.animation if animate else None,
+                          fps=args.animation_fps)
     m = result.metrics
     print(f"scenario {sc.name}: {m['simulated_time_s']:.2f} s simulated in "
           f"{m['wall_time_s']:.2f} s ({m['realtime_ratio']:.2f}x real time)")
@@ -88,8 +108,14 @@ def cmd_simulate(args) -> int:
           f"{1e3 * m['max_abs_error_y_m']:.3f} mm; after 1 s x "
           f"{1e3 * m['max_abs_error_after_1s_x_m']:.4f} mm, y "
           f"{1e3 * m['max_abs_error_after_1s_y_m']:.4f} mm")
-    print(f"  f_cc time constant {m['f_cc_time_constant_s']:.3f} s; slip events "
+    print(f"  f_cc time constant {m['f_cc_time_constant_s']:.3f} s; max friction angle "
+          f"after 1 s {math.degrees(m['max_friction_angle_after_1s_rad']):.3f} deg; slip events "
           f"{m['slip_events']}, separation events {m['separation_events']}")
+    if "max_abs_estimate_error_after_1s_x_m" in m:
+        print(f"  plant {m['plant']}, tactile sensing {m['tactile_sensing']}: estimated pose off "
+              f"by x {1e3 * m['max_abs_estimate_error_after_1s_x_m']:.4f} mm, y "
+              f"{1e3 * m['max_abs_estimate_error_after_1s_y_m']:.4f} mm after 1 s")
     print(f"wrote {len(paths)} files to {args.output}/ (figures: "
-          + ", ".join(p.name for p in paths if p.suffix == ".png") + ")")
+          + ", ".join(p.name for p in paths if p.suffix == ".png")
+          + (f"; animation {args.animation}" if animate else "") + ")")
     return 0

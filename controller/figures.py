@@ -77,9 +77,11 @@ def scenario_text(result) -> str:
     fcc = f"{fcc:g} N" if isinstance(fcc, (int, float)) else "per sample"
     mu = req.get("friction_coefficient", 0.5)
     parts = [f"scenario {sc.name}", path, f"f_cc^d = {fcc}", f"mu = {mu:g}",
-             f"{getattr(sc, 'control_rate', 1000.0):g} Hz, poles -10",
-             ("with" if getattr(sc, "feedforward_phi", False) else "without") + " phi feed-forward"]
-    if tuple(getattr(sc, "model_error", (0, 0))) != (0.0, 0.0):
+             f"{sc.control_rate:g} Hz, poles {sc.position_pole:g} / {sc.force_pole:g}",
+             ("with" if sc.feedforward_phi else "without") + " phi feed-forward"]
+    if sc.plant != "rigid" or sc.tactile != "off":
+        parts.append(f"plant {sc.plant}, tactile {sc.tactile}")
+    if tuple(sc.model_error) != (0.0, 0.0):
         lo, hi = sc.model_error
         parts.append(f"model error {100 * lo:g}-{100 * hi:g} %, seed {sc.seed}")
     return ", ".join(parts)
@@ -93,7 +95,7 @@ def plot_all(result, outdir: Path) -> list[Path]:
     c = documented_columns(result.traj)
     t = c["t"]
     sc = result.scenario
-    exp = sc.name != "paper" and getattr(sc, "force_from_sensor", False)
+    exp = sc.name != "paper" and sc.force_from_sensor
     nums = (11, 12, 13) if exp else (7, 8, 9)
     src = "experiment (simulated)" if exp else "simulation"
     where = scenario_text(result)
@@ -112,6 +114,9 @@ def plot_all(result, outdir: Path) -> list[Path]:
         _legend(ax[k])
     ax[2].plot(t, 1e3 * (c["x"] - c["x_d"]), label="x_O - x_O^d")
     ax[2].plot(t, 1e3 * (c["y"] - c["y_d"]), label="y_O - y_O^d")
+    if "x_est" in c:  # Section 5.2: what the controller saw, from encoders and tactile contacts
+        ax[2].plot(t, 1e3 * (c["x_est"] - c["x_d"]), ":", label="estimated x_O - x_O^d")
+        ax[2].plot(t, 1e3 * (c["y_est"] - c["y_d"]), ":", label="estimated y_O - y_O^d")
     ax[2].set_ylabel("error [mm]")
     _plain(ax[2])
     ax[2].set_xlabel("t [s]")

@@ -29,6 +29,7 @@ from controller.plan_source import InProcessPlanSource, plan_arrays
 from controller.plant import Plant, PlantState
 from controller.reference import ReferenceTable, disc_e12, reference_table
 from controller.scenario import DEFAULT_PAPER_SQUEEZE, Scenario
+from controller.sensing import TactileSensing, table1_sensors
 from controller.sensors import Sensors
 from controller.task_space import TaskSpaceModel
 from planner import grasp
@@ -46,7 +47,9 @@ class Observation:
     t [s]; zeta, zeta_dot: measured task-space point (x_O, y_O, phi_O, phi_1, phi_2) and
     its rate; y2_measured: robot 1's e12' F_1 [N] or None; tau: the torque last
     commanded [N m]; ref: the reference at t (:class:`ReferenceSample`); dt: period [s];
-    state: the plant's true state (for controllers that cheat on purpose).
+    state: the plant's true state (for controllers that cheat on purpose);
+    contact_constants: the c_i (2,) [m] consistent with this tick's tactile readings
+    (Section 2.3, :class:`controller.sensing.TactileSensing`), or None without them.
     """
 
     t: float
@@ -57,6 +60,7 @@ class Observation:
     ref: ReferenceSample
     dt: float
     state: PlantState
+    contact_constants: np.ndarray | None = None
 
 
 @dataclass
@@ -111,6 +115,8 @@ class PaperController:
         # the controller's model knows the wrench of Eq. (6) the plan assumes
         self.ctrl.model.wrench = ref.wrench
         self.ctrl.model.wrench_dot = ref.wrench_dot
+        if obs.contact_constants is not None:  # the model's contacts follow the palms' readings
+            self.ctrl.model.c = np.asarray(obs.contact_constants, dtype=float)
         e12_m, _ = disc_e12(obs.zeta[3], obs.zeta[4])
         e12_d, e12_d_dot = disc_e12(ref.zeta[3], ref.zeta[4], ref.zeta_dot[3], ref.zeta_dot[4])
         f_r = grasp.resultant_force(m, ref.zeta_ddot[:2], g, ref.wrench[:2])  # model's mass
@@ -197,6 +203,7 @@ class Setup:
     actuators: Actuators
     squeeze: float
     times: np.ndarray
+    tactile: TactileSensing | None = None
 
 
 def setup(sc: Scenario, plan_source=None, controller=None) -> Setup:
@@ -231,7 +238,7 @@ def setup(sc: Scenario, plan_source=None, controller=None) -> Setup:
     if sc.coulomb_friction:
         coulomb = np.r_[true.arm1.friction_torque, true.arm2.friction_torque]
     wrench_at = _wrench_function(ref)
-    plant = Plant(true, c, coulomb=coulomb, eps=sc.friction_smoothing, wrench=wrench_at)
+    plant = make_plant(sc, true, c, coulomb, wrench_at)
     state = PlantState(float(times[0]), T0.q, T0.q_dot)
 
     weight = true.ball.mass * float(np.linalg.norm(g))
@@ -253,9 +260,27 @@ def setup(sc: Scenario, plan_source=None, controller=None) -> Setup:
         comp = coulomb * (1 + _signed_fractions(rng, sc.friction_estimate_error, 6))
     res = np.r_[true.arm1.torque_resolution, true.arm2.torque_resolution] \
         if sc.quantize_torque else None
+    tactile = None
+    if sc.tactile != "off":
+        sensors = table1_sensors(noise=sc.tactile_noise) if sc.tactile == "table1" else None
+        tactile = TactileSensing((true.arm1, true.arm2), (est.arm1, est.arm2), est.ball.radius,
+                                 c, sensors, sc.tactile_noise, rng)
+    pose_noise = sc.tactile_noise if tactile is None else 0.0  # else: in the readings
     return Setup(plan, arrays, ref, true, est, model_errors, plant, state, controller,
-                 Sensors(rng, R, sc.tactile_noise, sc.force_noise, sc.force_from_sensor),
-                 Actuators(comp, sc.friction_smoothing, res), squeeze, times)
+                 Sensors(rng, R, pose_noise, sc.force_noise, sc.force_from_sensor),
+                 Actuators(comp, sc.friction_smoothing, res), squeeze, times, tactile)
+
+
+def make_plant(sc: Scenario, true: System, c: np.ndarray, coulomb: np.ndarray | None, wrench):
+    """The scenario's plant: :class:`controller.plant.Plant` (rigid rolling, Eqs. (5)-(6)) or
+    :class:`controller.mujoco_plant.MujocoPlant` (``plant = "mujoco"``, its settings)."""
+    if sc.plant == "mujoco":
+        from controller.mujoco_plant import MujocoPlant
+
+        return MujocoPlant(true, c, coulomb=coulomb, eps=sc.friction_smoothing,
+                           settings=sc.mujoco.settings(), slip_speed=sc.mujoco.slip_speed,
+                           wrench=wrench)
+    return Plant(true, c, coulomb=coulomb, eps=sc.friction_smoothing, wrench=wrench)
 
 
 def _wrench_function(ref: ReferenceTable):
@@ -290,6 +315,7 @@ def run(sc: Scenario, plan_source=None, progress: bool = True, controller=None) 
     plant, state, ctrl = s.plant, s.state, s.controller
     dt = 1.0 / sc.control_rate
     rec: dict[str, list] = {k: [] for k in LOG_KEYS}
+    estimates: list[np.ndarray] = []
     steps = range(len(s.times))
     if progress:
         from tqdm import tqdm
@@ -304,12 +330,18 @@ def run(sc: Scenario, plan_source=None, progress: bool = True, controller=None) 
         q, qd = state.q, state.qd
         zeta = np.r_[q[6:9], q[0:3].sum(), q[3:6].sum()]
         zeta_dot = np.r_[qd[6:9], qd[0:3].sum(), qd[3:6].sum()]
-        zeta_m = s.sensors.pose(zeta)
+        c_obs = None
+        if s.tactile is not None:  # Section 5.2: the pose from encoders and tactile contacts
+            est = s.tactile(q)
+            zeta_m, c_obs = est.zeta, est.c
+            estimates.append(est.zeta)
+        else:
+            zeta_m = s.sensors.pose(zeta)
         if cs_last is None:
             cs_last = plant.contact(q, qd, tau_cmd, t)[1]
         y2_meas = s.sensors.force(cs_last.f1, zeta_m)
         ref = _row(s.ref, k)
-        obs = Observation(t, zeta_m, zeta_dot, y2_meas, tau_cmd, ref, dt, state)
+        obs = Observation(t, zeta_m, zeta_dot, y2_meas, tau_cmd, ref, dt, state, c_obs)
         tau_state = np.array(getattr(ctrl, "tau", tau_cmd), dtype=float)  # before the update
         tau_cmd = np.asarray(ctrl(obs), dtype=float)
         applied = s.actuators(tau_cmd, qd)
@@ -347,6 +379,8 @@ def run(sc: Scenario, plan_source=None, progress: bool = True, controller=None) 
     traj["zeta_d_ddot"] = s.ref.zeta_ddot
     traj["f_cc_d"] = s.ref.f_cc_d
     traj["tau_planned"] = np.column_stack([s.ref.tau1, s.ref.tau2])
+    if estimates:
+        traj["zeta_estimated"] = np.asarray(estimates)
     wall = time.perf_counter() - wall0
     warnings = list(getattr(s.plan, "warnings", []) or [])
     metrics = compute_metrics(traj, plant, s.true, s.est, sc, wall, s.squeeze, s.model_errors,

@@ -80,7 +80,21 @@ def compute_metrics(traj, plant: Plant, true: System, est: System, sc: Scenario,
     def mx(a):
         return float(np.max(a)) if len(a) else float("nan")
 
-    return {
+    extra: dict[str, Any] = {"plant": sc.plant, "tactile_sensing": sc.tactile}
+    if "zeta_estimated" in traj:  # Section 5.2: the estimated pose against the true one
+        e_est = np.abs(traj["zeta_estimated"][:, :2] - traj["zeta"][:, :2])
+        d_est = traj["zeta_estimated"] - traj["zeta_d"]
+        extra.update({
+            "max_abs_estimate_error_after_1s_x_m": mx(e_est[late, 0]),
+            "max_abs_estimate_error_after_1s_y_m": mx(e_est[late, 1]),
+            "max_abs_estimated_error_after_1s_x_m": mx(np.abs(d_est[late, 0])),
+            "max_abs_estimated_error_after_1s_y_m": mx(np.abs(d_est[late, 1])),
+        })
+    if hasattr(plant, "diagnostics"):
+        extra.update(plant.diagnostics())
+        extra["slip_speed_threshold_m_s"] = float(plant.slip_speed)
+
+    return {**extra, 
         "scenario": sc.name,
         "feedforward_phi": sc.feedforward_phi,
         "position_integral": sc.position_integral,
@@ -127,5 +141,5 @@ def compute_metrics(traj, plant: Plant, true: System, est: System, sc: Scenario,
         "model_errors": model_errors,
         "wall_time_s": wall,
         "simulated_time_s": sim_t,
-        "realtime_ratio": sim_t / wall if wall > 0 else float("nan"),
+        "realtime_ratio": sim_t / wall if wall > 0 else float("nan")
     }

@@ -36,11 +36,8 @@ silently clamp) and an impedance below 0.9.
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 from dataclasses import dataclass
-from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -54,6 +51,9 @@ MAX_TIME_CONSTANT = 5e-4
 #: Smallest accepted solimp impedance (d_0 and d_width).
 MIN_IMPEDANCE = 0.9
 INTEGRATORS = ("Euler", "RK4", "implicit", "implicitfast")
+#: Default slip threshold on the contact-point tangential speed [m/s]: above the creep of
+#: a held contact (tens of um/s) and the few mm/s of a contact engaging at t = 0.
+SLIP_SPEED = 5e-3
 
 PALM_THICKNESS = 0.01  # [m] visual and collision thickness of the palm boxes
 PALM_DEPTH = 0.03  # [m] half-extent of the palms out of the plane (along z)
@@ -300,53 +300,3 @@ def load_model(xml: str):
     model = mujoco.MjModel.from_xml_string(xml)
     check_model(model)
     return model
-
-
-# ------------------------------------------------------------------------------- CLI
-
-
-def register(subparsers) -> argparse.ArgumentParser:
-    """Add ``mjcf`` to the ``rolling-contacts`` subcommands (entry point ``mjcf``)."""
-    p = subparsers.add_parser(
-        "mjcf", help="write the MuJoCo model (MJCF) of the arms and the ball",
-        description="Write the MJCF of the two Table 1 arms, their flat palms and the ball, "
-                    "with stiff contacts and a keyframe 'initial' at the scenario's planned "
-                    "grasp (holding torques in ctrl). View it with "
-                    "`python -m mujoco.viewer --mjcf=model.xml`.")
-    p.add_argument("-o", "--output", required=True, type=Path, help="output .xml file")
-    p.add_argument("--scenario", default="paper",
-                   help="paper | experiment | FILE.json: its System and its initial grasp")
-    p.add_argument("--timestep", type=float, default=ContactSettings.timestep,
-                   help=f"MuJoCo step [s] (<= {MAX_TIMESTEP})")
-    p.add_argument("--time-constant", type=float, default=ContactSettings.time_constant,
-                   help=f"contact solref time constant [s] (<= {MAX_TIME_CONSTANT})")
-    p.add_argument("--integrator", default=ContactSettings.integrator, choices=INTEGRATORS)
-    p.add_argument("--impratio", type=float, default=ContactSettings.impratio,
-                   help="frictional to normal impedance ratio (>= 1; higher: less creep)")
-    p.add_argument("--no-keyframe", action="store_true", help="omit the initial keyframe")
-    p.set_defaults(func=cmd_mjcf)
-    return p
-
-
-def cmd_mjcf(args) -> int:
-    settings = ContactSettings(timestep=args.timestep, time_constant=args.time_constant,
-                               integrator=args.integrator,
-                               impratio=args.impratio)
-    try:
-        settings.validate()
-        from controller.mujoco_plant import initial_grasp
-
-        system, q0, tau0, joint_friction = initial_grasp(args.scenario)
-        xml = mjcf_from_system(system, settings, joint_friction=joint_friction,
-                               keyframe_qpos=None if args.no_keyframe else q0,
-                               keyframe_ctrl=None if args.no_keyframe else tau0)
-        load_model(xml)  # it must compile and pass the checks before it is written
-    except (MjcfError, FileNotFoundError, TypeError) as exc:
-        print(f"rolling-contacts mjcf: error: {exc}", file=sys.stderr)
-        return 2
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(xml)
-    print(f"wrote {args.output} (timestep {settings.timestep:g} s, solref time constant "
-          f"{settings.time_constant:g} s, mu {system.ball.mu:g}, keyframe "
-          f"{'none' if args.no_keyframe else 'initial'})")
-    return 0

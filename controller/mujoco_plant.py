@@ -22,32 +22,27 @@ measured from MuJoCo's contact point ``p_i`` and MuJoCo's palm frame (what a
 tactile sensor on the palm reads); :meth:`MujocoPlant.tactile` gives it at the
 end of the last step.
 
-:func:`run_on_mujoco` closes the existing controller (``controller.simulate.run``,
-unchanged) around this plant, optionally with the contact constants of the
-controller's model re-estimated from the measured d_i every tick.
+A scenario with ``plant = "mujoco"`` runs the closed loop of :mod:`controller.loop`
+against this plant (``rolling-contacts simulate --plant mujoco``), by default with
+the palms' tactile sensing of :mod:`controller.sensing` every tick.
 """
 
 from __future__ import annotations
-
-import contextlib
-from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
 
 from controller.arms import System
 from controller.mjcf import (
+    SLIP_SPEED,
     ContactSettings,
     MjcfError,
     import_mujoco,
     load_model,
     mjcf_from_system,
 )
-from controller.plant import ContactState, EventLog
+from controller.plant import ContactState, EventLog, PlantState
 
-#: Default slip threshold on the contact-point tangential speed [m/s]: above the creep of
-#: a held contact (tens of um/s) and the few mm/s of a contact engaging at t = 0.
-SLIP_SPEED = 5e-3
 #: A palm without a MuJoCo contact counts as separated once the gap exceeds this [m]
 #: (at t = 0 the planned grasp touches at zero distance, where MuJoCo has no contact yet).
 SEPARATION_GAP = 1e-6
@@ -79,11 +74,15 @@ class MujocoPlant:
     baumgarte: accepted for the interface of Plant; MuJoCo has no projection.
     settings: MuJoCo step and contact settings (too-soft ones raise MjcfError).
     slip_speed: slip threshold on the contact-point tangential speed [m/s].
+    wrench: external wrench W on the ball besides gravity, Eq. (6): (w_fx [N], w_fy [N],
+        w_m [N m]), constant (3,) or a function of t [s]; applied as MuJoCo's
+        ``xfrc_applied`` on the ball (at its centre), held over each MuJoCo step.
     """
 
     def __init__(self, system: System, c: np.ndarray, coulomb: np.ndarray | None = None,
                  eps: float = 0.01, baumgarte: float = 0.0,
-                 settings: ContactSettings | None = None, slip_speed: float = SLIP_SPEED):
+                 settings: ContactSettings | None = None, slip_speed: float = SLIP_SPEED,
+                 wrench=None):
         mujoco = import_mujoco()
         self._mj = mujoco
         self.system = system
@@ -111,16 +110,27 @@ class MujocoPlant:
         self.sliding_distance = np.zeros(2)  # integral of |tangential speed| [m]
         self.max_cone_ratio = np.zeros(2)  # largest |f_t| / f_n [-]
         self._tactile = np.full(2, np.nan)
+        self._ball_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "ball")
+        if wrench is None or not callable(wrench):
+            w = np.zeros(3) if wrench is None else np.asarray(wrench, dtype=float).reshape(3)
+            self.wrench = lambda t, w=w: w
+        else:
+            self.wrench = wrench
 
     # ------------------------------------------------------------------ state
-    def _set_state(self, q, qd, tau) -> None:
+    def _set_state(self, q, qd, tau, t: float = 0.0) -> None:
         d = self.data
+        self._apply_wrench(t)
         q, qd = np.asarray(q, float), np.asarray(qd, float)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             raise ValueError("MujocoPlant: state q, q_dot must be finite")
         d.qpos[:] = q
         d.qvel[:] = qd
         d.ctrl[:] = np.asarray(tau, float).reshape(6)
+
+    def _apply_wrench(self, t: float) -> None:
+        w = self.wrench(t)
+        self.data.xfrc_applied[self._ball_body] = (w[0], w[1], 0.0, 0.0, 0.0, w[2])
 
     def residual(self, q) -> np.ndarray:
         """C(q) (4,) of the rolling model with the contact constants of t = 0 [m]."""
@@ -203,15 +213,24 @@ class MujocoPlant:
                                                  abs(cs.tangential[i]) / fn)
         self.max_penetration = max(self.max_penetration, depth)
 
-    def contact(self, q, qd, tau) -> tuple[np.ndarray, ContactState]:
-        """q_ddot (9,) and the contact state MuJoCo computes at (q, q_dot, tau)."""
-        self._set_state(q, qd, tau)
+    def contact(self, q, qd, tau, t: float = 0.0) -> tuple[np.ndarray, ContactState]:
+        """q_ddot (9,) and the contact state MuJoCo computes at (q, q_dot, tau) at time t."""
+        self._set_state(q, qd, tau, t)
         self._mj.mj_forward(self.model, self.data)
         return self.data.qacc.copy(), self._read()[0]
 
     # ---------------------------------------------------------------- stepping
-    def step(self, t: float, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, dt: float,
-             substeps: int = 1):
+    def step(self, state: PlantState, tau: np.ndarray, dt: float, substeps: int = 1) -> PlantState:
+        """Advance ``state`` by dt [s] with the joint torques tau (6,) [N m] held.
+
+        As :meth:`controller.plant.Plant.step`: the new state, whose ``contact`` and
+        ``q_ddot`` are those at the start of the step.
+        """
+        q, qd, qdd, cs = self.advance(state.t, state.q, state.qd, tau, dt, substeps)
+        return PlantState(state.t + dt, q, qd, cs, qdd)
+
+    def advance(self, t: float, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, dt: float,
+                substeps: int = 1):
         """Advance by dt with tau held; returns (q, qd, q_ddot at start, contact at start).
 
         MuJoCo's own step sets the number of steps (``dt / timestep``, which must
@@ -223,11 +242,12 @@ class MujocoPlant:
         if n < 1 or abs(n * h - dt) > 1e-9 * max(dt, h):
             raise MjcfError(f"control period dt = {dt:g} s is not a multiple of MuJoCo's "
                             f"timestep {h:g} s")
-        self._set_state(q, qd, tau)
+        self._set_state(q, qd, tau, t)
         C0 = self.residual(q)
         d.time = t
         first = None
         for k in range(n):
+            self._apply_wrench(t + k * h)
             mj.mj_step(m, d)
             cs, v_t, found, depth, gap = self._read()  # at the state this step started from
             if first is None:
@@ -300,146 +320,3 @@ class MujocoPlant:
             "mujoco_timestep_s": float(self.model.opt.timestep),
             "mujoco_time_constant_s": float(self.settings.time_constant),
         }
-
-
-# ------------------------------------------------------------------- closed loop
-
-
-@dataclass(frozen=True)
-class Sensing:
-    """What the controller measures on the MuJoCo plant, every tick.
-
-    contacts: re-estimate the model's contact constants from the palms' contact
-        coordinates d_i, ``c_i = d_i - R (phi_O - phi_i)`` (Section 2.3), so the
-        model's arm configuration follows contacts that creep.
-    sensors: tactile sensors that turn the true d_i into readings (quantised,
-        noisy: :func:`controller.sensing.table1_sensors`), or None for exact d_i.
-    estimate_pose: the object pose the controller sees comes from the encoders
-        and the readings (:func:`controller.sensing.estimate_pose`, Section 5.2)
-        instead of MuJoCo's true ball pose; implies ``contacts``.
-    seed: seed of the sensors' noise.
-    """
-
-    contacts: bool = True
-    sensors: tuple | None = None
-    estimate_pose: bool = False
-    seed: int = 0
-
-
-@contextlib.contextmanager
-def _mujoco_in_simulate(settings: ContactSettings | None, sensing: Sensing | None,
-                        slip_speed: float = SLIP_SPEED):
-    """Make ``controller.simulate.run`` use MujocoPlant (and, optionally, the palms' sensing).
-
-    The adapter the loop needs until ``simulate.run`` takes a plant factory: for
-    the duration of the call, the module's ``Plant`` name is a factory of
-    MujocoPlant, and with ``sensing`` its ``NonlinearController`` is a subclass
-    that, every tick, reads the palms (:class:`Sensing`) before computing the
-    control. The dict it yields collects the plant, the controller and, with
-    ``estimate_pose``, the estimated poses (``estimates``, one (5,) per tick).
-    """
-    import controller.simulate as sim
-    from controller.control import NonlinearController
-    from controller.sensing import estimate_pose
-
-    for name in ("Plant", "NonlinearController", "run"):
-        if not hasattr(sim, name):
-            raise RuntimeError(f"controller.simulate has no {name!r}: wire MujocoPlant in "
-                               "through the simulator's plant argument instead")
-    made: dict = {"estimates": []}
-    rng = np.random.default_rng(sensing.seed if sensing else 0)
-
-    def plant_factory(system, c, coulomb=None, eps=0.01, baumgarte=0.0):
-        plant = MujocoPlant(system, c, coulomb=coulomb, eps=eps, settings=settings,
-                            slip_speed=slip_speed)
-        made["plant"] = plant
-        return plant
-
-    class SensingController(NonlinearController):
-        def __init__(self, *args, **kwargs):
-            super().__init__(*args, **kwargs)
-            self.c0 = self.model.c.copy()
-            made["controller"] = self
-
-        def __call__(self, zeta, zeta_dot, tau, ref, y2_measured=None, t=None, dt=0.0):
-            plant = made["plant"]
-            d = plant.tactile()
-            ok = np.isfinite(d)
-            if sensing.sensors is not None:
-                d = np.array([s.read(x, rng) if f else np.nan
-                              for s, x, f in zip(sensing.sensors, d, ok)])
-            R = self.model.system.ball.radius
-            if sensing.estimate_pose and np.all(ok):
-                sysm = self.model.system
-                est = estimate_pose(plant.data.qpos[:6], d, (sysm.arm1, sysm.arm2), R, self.c0)
-                zeta = est.zeta
-                self.model.c = est.c
-                made["estimates"].append(est.zeta)
-            else:  # also before the first step, when the palms have not been read yet
-                if sensing.estimate_pose:
-                    made["estimates"].append(np.full(5, np.nan))
-                c = d - R * (zeta[2] - np.asarray(zeta[3:5]))  # d_i = R (phi_O - phi_i) + c_i
-                self.model.c = np.where(ok, c, self.model.c)
-            return super().__call__(zeta, zeta_dot, tau, ref, y2_measured=y2_measured, t=t,
-                                    dt=dt)
-
-    saved = (sim.Plant, sim.NonlinearController)
-    sim.Plant = plant_factory
-    if sensing is not None:
-        sim.NonlinearController = SensingController
-    try:
-        yield made
-    finally:
-        sim.Plant, sim.NonlinearController = saved
-
-
-def run_on_mujoco(scenario, *, tactile: bool = False, sensing: Sensing | None = None,
-                  settings: ContactSettings | None = None, slip_speed: float = SLIP_SPEED,
-                  plan_source=None, progress: bool = False):
-    """Run ``controller.simulate.run(scenario)`` with MuJoCo as the plant.
-
-    ``tactile=True`` is ``sensing=Sensing()`` (exact contact coordinates, contact
-    constants re-estimated every tick). Returns simulate's Result, its metrics
-    extended by :meth:`MujocoPlant.diagnostics`, ``plant = "mujoco"``,
-    ``tactile_contacts``, ``pose_estimated`` and, with ``estimate_pose``, the
-    largest error of the estimated pose after 1 s. Slip events in the metrics are
-    MuJoCo's (contact-point speed above ``slip_speed``).
-    """
-    import controller.simulate as sim
-
-    if tactile and sensing is None:
-        sensing = Sensing()
-    with _mujoco_in_simulate(settings, sensing, slip_speed) as made:
-        result = sim.run(scenario, plan_source, progress=progress)
-    plant = made["plant"]
-    m = result.metrics
-    m.update(plant.diagnostics())
-    m.update(plant="mujoco", tactile_contacts=sensing is not None,
-             pose_estimated=bool(sensing and sensing.estimate_pose),
-             slip_speed_threshold_m_s=float(slip_speed))
-    if made["estimates"]:  # one per tick; NaN where the palms could not be read
-        est = np.asarray(made["estimates"])
-        err = np.abs(est[:, :2] - result.traj["zeta"][:, :2])[result.traj["t"] >= 1.0]
-        if len(err) and np.any(np.isfinite(err)):
-            m["max_abs_estimate_error_after_1s_x_m"] = float(np.nanmax(err[:, 0]))
-            m["max_abs_estimate_error_after_1s_y_m"] = float(np.nanmax(err[:, 1]))
-        result.traj["zeta_estimated"] = est
-    return result
-
-
-def initial_grasp(scenario="paper"):
-    """The scenario's true System, planned grasp q (9,), holding torques (6,), joint friction.
-
-    Taken from one control period of ``controller.simulate.run`` (the rigid
-    plant), so the grasp is exactly the one a simulation starts from.
-    """
-    import controller.simulate as sim
-
-    sc = sim.preset(scenario) if isinstance(scenario, str) else scenario
-    sc = replace(sc, duration=1.0 / sc.control_rate)
-    res = sim.run(sc, progress=False)
-    system = sim.true_system(sc)
-    jf = None
-    if sc.coulomb_friction:
-        jf = np.r_[system.arm1.friction_torque, system.arm2.friction_torque]
-    return system, res.traj["q"][0].copy(), res.traj["tau"][0].copy(), jf

@@ -1,4 +1,4 @@
-"""What a run writes: metrics.json, trajectory.csv / trajectory.npz (named columns), figures.
+"""What a run writes: metrics.json, trajectory.csv / trajectory.npz (named columns).
 
 Every column of trajectory.csv is one scalar per control instant, from t = 0 to
 the end of the run inclusive; trajectory.npz holds the same columns plus the
@@ -42,8 +42,16 @@ COLUMNS: dict[str, str] = {
 }
 
 
+#: Columns of runs with tactile sensing (``tactile_sensing`` on): the pose the controller saw.
+ESTIMATE_COLUMNS: dict[str, str] = {
+    "x_est": "x_O estimated from encoders and tactile contacts, Section 5.2 [m]",
+    "y_est": "y_O estimated from encoders and tactile contacts [m]",
+    "phi_o_est": "phi_O estimated from encoders and tactile contacts [rad]",
+}
+
+
 def columns(traj: dict) -> dict[str, np.ndarray]:
-    """The named columns of :data:`COLUMNS` from a run's log."""
+    """The named columns of :data:`COLUMNS` (and :data:`ESTIMATE_COLUMNS`) from a run's log."""
     z, zd, q, qdd = traj["zeta"], traj["zeta_d"], traj["q"], traj["qdd"]
     out = {"t": traj["t"], "x": z[:, 0], "y": z[:, 1], "phi_o": z[:, 2], "x_d": zd[:, 0], "y_d": zd[:, 1],
                "phi_o_d": zd[:, 2], "x_ddot": qdd[:, 6], "y_ddot": qdd[:, 7], "phi_o_ddot": qdd[:, 8],
@@ -64,7 +72,12 @@ def columns(traj: dict) -> dict[str, np.ndarray]:
             out[f"theta{i}_{j}"] = q[:, k]
     out["y2_d"] = traj["y2_d"]
     out["condition"] = traj["condition"]
-    return {k: np.asarray(out[k], dtype=float) for k in COLUMNS}
+    names = list(COLUMNS)
+    if "zeta_estimated" in traj:
+        ze = traj["zeta_estimated"]
+        out.update(x_est=ze[:, 0], y_est=ze[:, 1], phi_o_est=ze[:, 2])
+        names += list(ESTIMATE_COLUMNS)
+    return {k: np.asarray(out[k], dtype=float) for k in names}
 
 
 def json_safe(value):
@@ -85,8 +98,12 @@ def json_safe(value):
     return value
 
 
-def write_outputs(result, outdir: Path, figures: bool = True) -> list[Path]:
-    """metrics.json, trajectory.npz + trajectory.csv, and the figures; returns the paths."""
+def write_data(result, outdir: Path) -> list[Path]:
+    """metrics.json, trajectory.npz and trajectory.csv of a run; returns the paths.
+
+    (Figures and the animation are drawn by :func:`controller.simulate.write_outputs`,
+    which calls this; this module only knows the data layout.)
+    """
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -101,8 +118,4 @@ def write_outputs(result, outdir: Path, figures: bool = True) -> list[Path]:
     np.savetxt(csv, np.column_stack(list(cols.values())), delimiter=",",
                header=",".join(cols), comments="", fmt="%.9g")
     paths.append(csv)
-    if figures:
-        from controller.figures import plot_all
-
-        paths += plot_all(result, outdir)
     return paths

@@ -41,6 +41,7 @@ from pydantic import ConfigDict, Field, ValidationError
 from pydantic.dataclasses import dataclass
 
 from controller.errors import ScenarioError, field_path
+from controller.mjcf import INTEGRATORS, SLIP_SPEED, ContactSettings, MjcfError
 from planner.errors import ProblemError
 from planner.models import CircleShape, PlanRequest, as_request
 from planner.paper import paper_request
@@ -60,6 +61,54 @@ DEFAULT_PAPER_SQUEEZE = 0.75
 Fraction = Annotated[float, Field(ge=0.0, lt=1.0, allow_inf_nan=False)]
 FractionRange = tuple[Fraction, Fraction]
 Finite = Annotated[float, Field(allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+
+#: The plants a scenario can run on: the rigid rolling model of Eqs. (5)-(6) with the
+#: constraints of Section 2.3 (:class:`controller.plant.Plant`), or MuJoCo's soft contacts
+#: (:class:`controller.mujoco_plant.MujocoPlant`), which impose no rolling constraint.
+PLANTS = ("rigid", "mujoco")
+#: Tactile sensing per tick (field ``tactile_sensing``): off, exact contact coordinates,
+#: or Table 1's quantised sensors (:func:`controller.sensing.table1_sensors`).
+TACTILE = ("off", "exact", "table1")
+
+
+@dataclass(config=ConfigDict(extra="forbid", allow_inf_nan=False))
+class MujocoContact:
+    """MuJoCo's step and contact settings (:class:`controller.mjcf.ContactSettings`).
+
+    A rolling contact needs a stiff contact: a soft one (MuJoCo's default solref time
+    constant, 0.02 s) is refused in one line naming the field.
+
+    Attributes
+    ----------
+    timestep: MuJoCo's step [s], <= 0.25 ms; the control period must be a multiple of it.
+    time_constant: contact solref time constant [s], <= 0.5 ms and >= 2 steps.
+    damping_ratio: solref damping ratio [-].
+    solimp: MuJoCo's impedance (d_0, d_width, width [m], midpoint, power).
+    integrator: Euler, RK4, implicit or implicitfast.
+    impratio: frictional to normal impedance ratio [-] (>= 1).
+    slip_speed: slip threshold on the contact-point tangential speed [m/s].
+    """
+
+    timestep: Positive = ContactSettings.timestep
+    time_constant: Positive = ContactSettings.time_constant
+    damping_ratio: Positive = ContactSettings.damping_ratio
+    solimp: tuple[Finite, Finite, Finite, Finite, Finite] = ContactSettings.solimp
+    integrator: Literal[INTEGRATORS] = ContactSettings.integrator  # type: ignore[valid-type]
+    impratio: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] = ContactSettings.impratio
+    slip_speed: Positive = SLIP_SPEED
+
+    def __post_init__(self):
+        try:
+            self.settings()
+        except MjcfError as exc:
+            raise ScenarioError("mujoco", str(exc)) from None
+
+    def settings(self) -> ContactSettings:
+        """The validated :class:`ContactSettings` (raises MjcfError when too soft)."""
+        return ContactSettings(timestep=self.timestep, time_constant=self.time_constant,
+                               damping_ratio=self.damping_ratio, solimp=tuple(self.solimp),
+                               integrator=self.integrator, impratio=self.impratio).validate()
 
 
 @dataclass(config=ConfigDict(extra="forbid", allow_inf_nan=False))
@@ -93,6 +142,13 @@ class Scenario:
     tactile_noise: standard deviation of the tactile contact-location noise [m].
     force_noise: standard deviation of robot 1's force-sensor noise [N].
     force_from_sensor: the force loop uses robot 1's sensor instead of the model.
+    plant: "rigid" (the rolling model of Eqs. (5)-(6)) or "mujoco" (MuJoCo's contacts).
+    mujoco: MuJoCo's step and contact settings (:class:`MujocoContact`); too soft is refused.
+    tactile_sensing: per tick, read both palms' contact coordinates and estimate the
+        object pose from the encoders and them (Section 5.2); the model's contact
+        constants follow the readings. "off", "exact" or "table1" (Table 1's quantised
+        sensors); tactile_noise is then the readings' noise. None: "table1" on MuJoCo,
+        "off" on the rigid plant (where tactile_noise perturbs the pose directly).
     seed: seed of every random draw.
     """
 
@@ -119,6 +175,9 @@ class Scenario:
     tactile_noise: Annotated[float, Field(ge=0.0, le=0.1)] = 0.0
     force_noise: Annotated[float, Field(ge=0.0, le=1e3)] = 0.0
     force_from_sensor: bool = False
+    plant: Literal["rigid", "mujoco"] = "rigid"
+    mujoco: MujocoContact = Field(default_factory=MujocoContact)
+    tactile_sensing: Literal["off", "exact", "table1"] | None = None
     seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
 
     def __post_init__(self):
@@ -138,6 +197,19 @@ class Scenario:
             raise ScenarioError("request.object.shape.kind", "the simulator holds a ball: "
                                 f"only 'circle' is simulated, got {req.object.shape.kind!r}")
         object.__setattr__(self, "plan_request", req)
+        if self.plant == "mujoco":
+            steps = 1.0 / (self.control_rate * self.mujoco.timestep)
+            if abs(steps - round(steps)) > 1e-6 * steps:
+                raise ScenarioError("control_rate", f"the control period 1/{self.control_rate:g}"
+                                    f" s is not a multiple of MuJoCo's timestep "
+                                    f"{self.mujoco.timestep:g} s")
+
+    @property
+    def tactile(self) -> str:
+        """The tactile sensing in effect: ``tactile_sensing``, or the plant's default."""
+        if self.tactile_sensing is not None:
+            return self.tactile_sensing
+        return "table1" if self.plant == "mujoco" else "off"
 
     def to_dict(self) -> dict:
         """The scenario as a JSON-ready dict (the format of scenario files)."""

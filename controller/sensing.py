@@ -148,3 +148,67 @@ def estimate_pose(theta: np.ndarray, d: np.ndarray, arms: tuple[ArmParams, ArmPa
     c = d - radius * (po - np.array(phis))
     zeta = np.array([r[0], r[1], po, phis[0], phis[1]])
     return PoseEstimate(zeta, c, float(np.linalg.norm(centres[0] - centres[1])))
+
+
+def contact_coordinates(q: np.ndarray, arms: tuple[ArmParams, ArmParams]) -> np.ndarray:
+    """Where the ball touches each palm, d_i = t_i . (r_O - E_i) (2,) [m], from the state q (9,).
+
+    The contact point of a disc on a flat palm is the foot of the centre on the palm
+    line (Section 2.3: P_i = r_O - R n_i), so its coordinate along t_i is the centre's:
+    what a tactile strip on the palm reads, for the rigid plant and, with penetration
+    along n_i only, for MuJoCo's soft contacts.
+    """
+    q = np.asarray(q, float).reshape(9)
+    d = np.zeros(2)
+    for k, arm in enumerate(arms):
+        E, _n, t, _phi = palm_frame_numeric(q[3 * k:3 * k + 3], arm)
+        d[k] = float(t @ (q[6:8] - E))
+    return d
+
+
+class TactileSensing:
+    """The per-tick sensing of Section 5.2: tactile contacts, then the pose from them.
+
+    Every tick the palms' contact coordinates d_i are read (:func:`contact_coordinates`
+    on the true arms; through Table 1's quantised sensors, or exact with Gaussian
+    noise), and the object pose is estimated from the encoders (exact) and the
+    readings with the controller's arms (:func:`estimate_pose`), with the contact
+    constants c0 of t = 0 for phi_O. The estimate also gives the contact constants that
+    make the controller's model agree with the readings.
+
+    Parameters
+    ----------
+    true_arms: the plant's arms (where the palms really are).
+    model_arms: the controller's arms (what the estimate assumes).
+    radius: ball radius R [m].
+    c0: contact constants at t = 0 [m].
+    sensors: the two :class:`TactileSensor` (their noise is the readings' noise), or
+        None for exact readings plus Gaussian ``noise`` [m].
+    noise: standard deviation of exact readings' noise [m] (with sensors=None).
+    rng: random generator of the noise.
+    """
+
+    def __init__(self, true_arms, model_arms, radius: float, c0: np.ndarray,
+                 sensors: tuple[TactileSensor, TactileSensor] | None = None, noise: float = 0.0,
+                 rng: np.random.Generator | None = None):
+        self.true_arms = tuple(true_arms)
+        self.model_arms = tuple(model_arms)
+        self.radius = float(radius)
+        self.c0 = np.asarray(c0, float).reshape(2).copy()
+        self.sensors = sensors
+        self.noise = float(noise)
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+
+    def read(self, q: np.ndarray) -> np.ndarray:
+        """The two tactile readings (2,) [m] at the state q (9,)."""
+        d = contact_coordinates(q, self.true_arms)
+        if self.sensors is not None:
+            return np.array([s.read(x, self.rng) for s, x in zip(self.sensors, d)])
+        if self.noise > 0:
+            d = d + self.rng.normal(0.0, self.noise, 2)
+        return d
+
+    def __call__(self, q: np.ndarray) -> PoseEstimate:
+        """The pose estimate (zeta, contact constants) from encoders and readings at q."""
+        return estimate_pose(np.asarray(q)[:6], self.read(q), self.model_arms, self.radius,
+                             self.c0)

@@ -26,7 +26,7 @@ from controller.loop import (
     true_system,
 )
 from controller.metrics import compute_metrics, eq45_check
-from controller.output import COLUMNS, columns, write_outputs
+from controller.output import COLUMNS, columns, write_data
 from controller.plant import Plant, PlantState
 from controller.scenario import (
     DEFAULT_PAPER_SQUEEZE,
@@ -45,7 +45,7 @@ __all__ = [
     "PaperController", "PlanRefused", "Plant", "PlantState", "Result", "Scenario",
     "ScenarioError", "columns", "compute_metrics", "eq45_check", "estimated_system",
     "experiment_request", "from_dict", "load", "make_scenario", "preset", "refuse", "run",
-    "setup", "simulate", "true_system", "write_outputs",
+    "setup", "simulate", "true_system", "write_data", "write_outputs",
 ]
 
 
@@ -75,3 +75,32 @@ def simulate(scenario: Scenario | str | Path | dict[str, Any] = "paper", *, plan
     if fields:
         sc = make_scenario(sc, **fields)
     return run(sc, plan_source, progress=progress, controller=controller)
+
+
+def write_outputs(result: Result, outdir: str | Path, figures: bool = True,
+                  animation: str | Path | None = None, fps: float = 25.0,
+                  dpi: int = 100) -> list[Path]:
+    """Write a run: metrics.json, trajectory.npz/.csv, the figures and an animation.
+
+    Parameters
+    ----------
+    result: what :func:`simulate` returned.
+    outdir: output directory (created).
+    figures: draw Figures 7-9 / 11-13 (:func:`controller.figures.plot_all`).
+    animation: file name (``.mp4`` or ``.gif``) of the animation inside ``outdir``
+        (:func:`controller.animate.animate_run`), or None for none.
+    fps, dpi: frames per second and resolution of the animation.
+    """
+    outdir = Path(outdir)
+    paths = write_data(result, outdir)
+    if figures:
+        from controller.figures import plot_all
+
+        paths += plot_all(result, outdir)
+    if animation is not None:
+        from controller.animate import animate_run
+
+        info = animate_run(outdir, outdir / animation, system=true_system(result.scenario),
+                           fps=fps, dpi=dpi, progress=False)
+        paths.append(info.path)
+    return paths

@@ -21,14 +21,10 @@ Spec (JSON)::
       "reference": {"max_abs_error_after_1s_y_m": 0.016}    # bounds drawn on the plots
     }
 
-Besides the simulator's Scenario fields, a scenario dict may carry, for the
-MuJoCo plant (:mod:`controller.mujoco_plant`): ``plant`` (``"rigid"``, the
-default, or ``"mujoco"``); ``tactile_contacts`` (bool: contact constants
-re-estimated from the palms every tick); ``sensing`` (``{"sensors": "table1" |
-null, "noise": [m], "estimate_pose": bool}``: Table 1's tactile sensors and the
-pose from encoders plus tactile contacts; implies ``tactile_contacts``); and
-``mujoco_settings`` (fields of :class:`controller.mjcf.ContactSettings`, e.g.
-``{"impratio": 10}``; too-soft settings make the run fail with the reason).
+The plant is a Scenario field like any other: ``"plant": "mujoco"`` runs on
+MuJoCo (:mod:`controller.mujoco_plant`) with ``mujoco`` (its contact settings,
+e.g. ``{"impratio": 10}``; too-soft settings make the run fail with the
+reason) and ``tactile_sensing`` (``"table1"`` by default on MuJoCo).
 
 Outputs in the output directory: ``runs.jsonl`` (one line per finished run,
 appended as runs finish: the resume store, keyed by a hash of the run's
@@ -57,9 +53,6 @@ from typing import Any
 
 import numpy as np
 
-#: Keys of a scenario dict that are not Scenario fields but choose the plant.
-PLANT_KEYS = ("plant", "tactile_contacts", "sensing", "mujoco_settings")
-PLANTS = ("rigid", "mujoco")
 #: Metrics plotted when the spec names none.
 DEFAULT_PLOT = ("max_abs_error_after_1s_x_m", "max_abs_error_after_1s_y_m",
                 "max_friction_angle_after_1s_rad", "f_cc_time_constant_s", "slip_events")
@@ -89,54 +82,16 @@ def _require(module: str):
 def run_one(scenario: dict, seed: int) -> dict[str, float]:
     """Simulate one scenario dict with one seed; its scalar metrics as floats.
 
-    The one place that calls the simulator: ``controller.simulate.run`` on a
-    ``Scenario`` built from the dict (rigid plant), or
-    :func:`controller.mujoco_plant.run_on_mujoco` when ``plant`` is ``"mujoco"``.
+    The one place that calls the simulator: :func:`controller.simulate.simulate` on
+    the dict's fields (any plant, ``"plant": "mujoco"`` included) with ``seed``. A bad
+    field raises the scenario's one-line error, which becomes the run's ``error``.
     """
-    from controller.simulate import Scenario, run
+    from controller.simulate import simulate
 
     d = copy.deepcopy(dict(scenario))
-    plant = d.pop("plant", "rigid")
-    tactile = bool(d.pop("tactile_contacts", False))
-    sensing_d = d.pop("sensing", None)
-    mj_settings = d.pop("mujoco_settings", None)
-    if plant not in PLANTS:
-        raise SweepError(f"plant = {plant!r}: one of {', '.join(PLANTS)}")
-    if plant != "mujoco" and (tactile or sensing_d or mj_settings):
-        raise SweepError("tactile_contacts, sensing, mujoco_settings: only with plant = 'mujoco'")
-    for k in ("initial_offset", "model_error", "friction_estimate_error"):
-        if isinstance(d.get(k), list):
-            d[k] = tuple(d[k])
     d["seed"] = int(seed)
-    try:
-        sc = Scenario(**d)
-    except TypeError as exc:
-        raise SweepError(f"scenario: {exc}") from None
-    if plant == "mujoco":
-        from controller.mjcf import ContactSettings
-        from controller.mujoco_plant import Sensing, run_on_mujoco
-        from controller.sensing import table1_sensors
-
-        try:
-            settings = ContactSettings(**{k: tuple(v) if isinstance(v, list) else v
-                                          for k, v in (mj_settings or {}).items()})
-        except TypeError as exc:
-            raise SweepError(f"mujoco_settings: {exc}") from None
-        sensing = Sensing(seed=int(seed)) if tactile else None
-        if sensing_d:
-            extra = set(sensing_d) - {"sensors", "noise", "estimate_pose"}
-            if extra or sensing_d.get("sensors") not in (None, "table1"):
-                raise SweepError("sensing: {\"sensors\": \"table1\" | null, \"noise\": m, "
-                                 "\"estimate_pose\": bool}")
-            sensors = None
-            if sensing_d.get("sensors") == "table1":
-                sensors = table1_sensors(noise=float(sensing_d.get("noise", 0.0)))
-            sensing = Sensing(sensors=sensors, estimate_pose=bool(sensing_d.get("estimate_pose")),
-                              seed=int(seed))
-        metrics = run_on_mujoco(sc, sensing=sensing, settings=settings).metrics
-    else:
-        metrics = run(sc, progress=False).metrics
-    return scalar_metrics(metrics)
+    d.pop("base", None)  # expanded already
+    return scalar_metrics(simulate(d).metrics)
 
 
 def scalar_metrics(metrics: dict[str, Any]) -> dict[str, float]:
@@ -167,11 +122,12 @@ def scalar_metrics(metrics: dict[str, Any]) -> dict[str, float]:
 
 def _base_dict(base) -> dict:
     from controller.simulate import preset
+    from planner.errors import PlannerError
 
     if isinstance(base, str):
         try:
             return preset(base).to_dict()
-        except FileNotFoundError as exc:
+        except (FileNotFoundError, PlannerError) as exc:
             raise SweepError(f"base: {exc}") from None
     if isinstance(base, dict):
         b = copy.deepcopy(base)
@@ -191,9 +147,9 @@ def set_path(d: dict, path: str, value) -> None:
     if not isinstance(path, str) or not path:
         raise SweepError(f"field path {path!r}: a dotted path such as 'request.critical_force'")
     parts = path.split(".")
-    if parts[0] not in d and parts[0] not in PLANT_KEYS:
+    if parts[0] not in d:
         raise SweepError(f"field {path!r}: unknown scenario field {parts[0]!r} "
-                         f"(known: {', '.join(sorted(d))}, {', '.join(PLANT_KEYS)})")
+                         f"(known: {', '.join(sorted(d))})")
     node: Any = d
     for i, part in enumerate(parts[:-1]):
         node = _child(node, part, path)

@@ -27,6 +27,7 @@ from controller.animate import (
     Drawing,
     animate_plan,
     animate_run,
+    documented_columns,
     frame_times,
     load_run,
     margin_colour,
@@ -197,8 +198,8 @@ def test_run_scene_matches_the_simulated_state(short_run):
 def test_animate_cli_on_a_run_and_on_errors(short_run, tmp_path, capsys):
     out = tmp_path / "run.gif"
     assert cli(["animate", str(short_run), "-o", str(out), "--fps", "10", "--no-progress"]) == 0
-    assert Image.open(out).n_frames == 3
-    assert "3 frames at 10 fps" in capsys.readouterr().out
+    assert Image.open(out).n_frames == 4  # t = 0, 0.1, 0.2, 0.3 s: the log includes t = 0.3 s
+    assert "4 frames at 10 fps" in capsys.readouterr().out
     bad = tmp_path / "bad.json"
     bad.write_text("[1, 2]")
     for argv, words in (([str(bad)], "JSON object"),
@@ -218,3 +219,35 @@ def test_animate_run_api(short_run, tmp_path):
     info = animate_run(short_run, tmp_path / "r.gif", fps=20, speed=1.0, end=0.1, dpi=40,
                        progress=False)
     assert info.frames == 3 and info.times[-1] == pytest.approx(0.1)
+
+
+def test_columns_of_a_run_pass_through_and_the_log_maps_once(short_run):
+    """trajectory.npz carries the documented columns; a Result.traj maps through output.columns."""
+    from controller.output import COLUMNS, columns
+    from controller.simulate import preset, run
+
+    cols, _ = load_run(short_run)
+    assert set(COLUMNS) <= set(cols)
+    res = run(replace(preset("paper"), duration=0.02), progress=False)
+    mapped = documented_columns(res.traj)
+    for k, v in columns(res.traj).items():
+        np.testing.assert_array_equal(mapped[k], v)
+    np.testing.assert_array_equal(mapped["theta2_3"], res.traj["q"][:, 5])
+
+
+def test_simulate_writes_an_animation_of_the_paper_scenario(tmp_path, capsys):
+    """`simulate` animates the paper scenario by default (here a short GIF), not others."""
+    out = tmp_path / "paper"
+    assert cli(["simulate", "--duration", "0.3", "--animation", "run.gif", "--animation-fps",
+                "10", "--no-progress", "-o", str(out)]) == 0
+    assert "animation run.gif" in capsys.readouterr().out
+    assert Image.open(out / "run.gif").n_frames == 4  # t = 0, 0.1, 0.2, 0.3 s
+    f = tmp_path / "mine.json"
+    f.write_text(json.dumps({"base": "paper", "duration": 0.02}))
+    assert cli(["simulate", "--scenario", str(f), "--no-progress", "-o",
+                str(tmp_path / "mine")]) == 0
+    assert not list((tmp_path / "mine").glob("animation*"))
+    assert cli(["simulate", "--duration", "0.02", "--animation", "run.avi", "-o",
+                str(tmp_path / "bad")]) == 2
+    assert capsys.readouterr().err.strip() == ("rolling-contacts simulate: error: animation: "
+                                               "'run.avi': the name must end in .mp4 or .gif")

@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
-from controller.control import NonlinearController, f1_e12_desired
-from controller.mujoco_plant import MujocoPlant, initial_grasp, run_on_mujoco
+from controller.control import NonlinearController
+from controller.errors import ScenarioError
+from controller.mjcf_cli import initial_grasp
+from controller.mujoco_plant import MujocoPlant
 from controller.plant import Plant
-from controller.simulate import BRANCHES, preset, run
+from controller.sensing import contact_coordinates
+from controller.simulate import make_scenario, preset, simulate
 from controller.task_space import TaskSpaceModel
+from planner import grasp as grasp_formulas
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +29,7 @@ def _open_loop(plant, q0, tau0, n, amp):
     out = []
     for k in range(n):
         tau = tau0 + amp * np.sin(2 * np.pi * 2 * k * 1e-3) * np.array([1, .5, .2, -1, -.5, -.2])
-        q, qd, _, cs = plant.step(k * 1e-3, q, qd, tau, 1e-3)
+        q, qd, _, cs = plant.advance(k * 1e-3, q, qd, tau, 1e-3)
         out.append((q.copy(), cs))
     return out
 
@@ -55,10 +57,12 @@ def test_open_loop_torques_agree_with_rigid_plant(grasp):
 
 def _holding(system, q0, c, squeeze):
     """Torques that hold the grasp at rest with f_cc = squeeze [N] (Eq. (38) with r'' = 0)."""
-    ctrl = NonlinearController(TaskSpaceModel(system, c, BRANCHES))
+    ctrl = NonlinearController(TaskSpaceModel(system, c, system.elbows))
     zeta = np.r_[q0[6:9], q0[0:3].sum(), q0[3:6].sum()]
     e12 = ctrl.model.terms(zeta, np.zeros(5)).e12
-    y2 = f1_e12_desired(squeeze, system.ball.mass, np.zeros(2), np.asarray(system.gravity), e12)
+    f_r = grasp_formulas.resultant_force(system.ball.mass, np.zeros(2), np.asarray(system.gravity),
+                                         np.zeros(2))  # Eq. (29) at rest
+    y2 = float(grasp_formulas.f1_e12_setpoint(squeeze, f_r, e12))  # Eq. (38)
     return ctrl.holding_torque(zeta, y2)
 
 
@@ -82,38 +86,65 @@ def test_slip_detected_when_squeeze_too_small(grasp, squeeze, slips):
 
 def test_closed_loop_paper_start_on_mujoco_without_slip():
     """The unchanged controller holds the ball in MuJoCo; with W/2 it slips, as on the rigid plant."""
-    sc = replace(preset("paper"), duration=0.25)
-    m = run_on_mujoco(sc).metrics
-    assert m["plant"] == "mujoco"
+    sc = make_scenario(preset("paper"), duration=0.25, plant="mujoco", tactile_sensing="off")
+    m = simulate(sc).metrics
+    assert m["plant"] == "mujoco" and m["tactile_sensing"] == "off"
     assert m["slip_events"] == 0 and m["separation_events"] == 0
     assert m["max_abs_error_x_m"] < 2e-3 and m["max_abs_error_y_m"] < 5e-3
     assert m["mujoco_max_penetration_m"] < 1e-6
     weight = 0.43 * 9.81
-    low = run_on_mujoco(replace(sc, duration=0.05, initial_squeeze=weight / 2)).metrics
-    rigid = run(replace(sc, duration=0.05, initial_squeeze=weight / 2), progress=False).metrics
+    low = simulate(sc, duration=0.05, initial_squeeze=weight / 2).metrics
+    rigid = simulate(sc, duration=0.05, initial_squeeze=weight / 2, plant="rigid").metrics
     assert rigid["slip_events"] > 0  # the rigid plant flags the cone violation...
     assert low["slip_events"] > 0  # ...MuJoCo's contacts really slide
     assert low["mujoco_max_slip_speed1_m_s"] > 5e-3
 
 
-def test_tactile_contacts_follow_mujoco_contacts():
-    """Re-estimated contact constants (Section 2.3): c_i = d_i - R (phi_O - phi_i) every tick.
-
-    d_i as MuJoCo's contacts put them on the palms at the last control instant.
-    """
-    import controller.simulate as sim
-    from controller.mujoco_plant import Sensing, _mujoco_in_simulate
-
-    sc = replace(preset("paper"), duration=0.3)
-    with _mujoco_in_simulate(None, Sensing()) as made:
-        res = sim.run(sc, progress=False)
-    assert sim.Plant is Plant  # the adapter is undone
-    z, d = res.traj["zeta"][-1], res.traj["d"][-1]
-    c_expected = d - 0.11 * (z[2] - z[3:5])
-    np.testing.assert_allclose(made["controller"].model.c, c_expected, atol=1e-12)
-    c0 = res.traj["d"][0] - 0.11 * (res.traj["zeta"][0][2] - res.traj["zeta"][0][3:5])
-    assert np.max(np.abs(c_expected - c0)) > 1e-7  # MuJoCo's contacts crept
+def test_tactile_readings_are_mujocos_contacts_and_the_pose_follows_them(grasp):
+    """The tactile reading t_i . (r_O - E_i) is where MuJoCo puts the contact on the palm;
+    with exact readings the estimated pose is the true one and the contacts creep."""
+    system, q0, tau0, c = grasp
+    plant = MujocoPlant(system, c)
+    out = _open_loop(plant, q0, tau0, 20, 0.05)
+    d_geom = contact_coordinates(out[-1][0], (system.arm1, system.arm2))
+    np.testing.assert_allclose(plant.tactile(), d_geom, atol=1e-9)  # MuJoCo's contact points
+    res = simulate("paper", duration=0.3, plant="mujoco", tactile_sensing="exact")
+    est, true = res.traj["zeta_estimated"], res.traj["zeta"]
+    np.testing.assert_allclose(est[:, :2], true[:, :2], atol=2e-7)  # penetration only
+    np.testing.assert_allclose(est[:, 3:], true[:, 3:], atol=1e-12)  # palms from encoders
+    z, d = true[-1], res.traj["d"][-1]
+    c_now = d - 0.11 * (z[2] - z[3:5])
+    c0 = res.traj["d"][0] - 0.11 * (true[0][2] - true[0][3:5])
+    assert np.max(np.abs(c_now - c0)) > 1e-7  # MuJoCo's contacts crept; the readings follow
     assert res.metrics["slip_events"] == 0
+
+
+def test_external_wrench_acts_on_the_ball_as_in_the_rigid_plant(grasp):
+    """W of Eq. (6) on MuJoCo's ball (xfrc_applied) moves it as the rigid plant's does.
+
+    Measured over 50 ms of holding torques: the wrench moves the ball 3.1e-4 m and turns
+    it 2.7e-4 rad (x 1.4e-4, y 3.1e-4 m); MuJoCo and the rigid plant agree to 5.8e-7 m and 1.8e-6 rad (2x here).
+    """
+    system, q0, tau0, c = grasp
+    w = np.array([0.5, 0.5, 0.002])  # inside the cones (a larger one slips, 1.5 N down)
+    mp = MujocoPlant(system, c, wrench=w)
+    mj = _open_loop(mp, q0, tau0, 50, 0.0)
+    rigid = _open_loop(Plant(system, c, wrench=w), q0, tau0, 50, 0.0)
+    free = _open_loop(Plant(system, c), q0, tau0, 50, 0.0)
+    moved = np.abs(rigid[-1][0][6:9] - free[-1][0][6:9])
+    assert np.all(moved > 1e-4)  # the wrench moves and turns the held ball
+    assert np.max(np.abs(mj[-1][0][6:8] - rigid[-1][0][6:8])) < 1.2e-6
+    assert abs(mj[-1][0][8] - rigid[-1][0][8]) < 3.6e-6
+    assert mp.events.count("slip") == 0
+
+
+def test_mujocos_default_softness_is_refused_in_one_line():
+    with pytest.raises(ScenarioError) as exc:
+        make_scenario(plant="mujoco", mujoco={"time_constant": 0.02})
+    assert str(exc.value) == ("mujoco: time_constant = 0.02 s is too soft to hold a rolling "
+                              "contact: need <= 0.0005 s (MuJoCo's default is 0.02 s)")
+    with pytest.raises(ScenarioError, match="control_rate: the control period 1/3000 s"):
+        make_scenario(plant="mujoco", control_rate=3000.0)
 
 
 def test_impratio_stiffens_friction_against_creep(grasp):
@@ -132,20 +163,18 @@ def test_impratio_stiffens_friction_against_creep(grasp):
 
 
 def test_table1_tactile_sensors_and_pose_estimate_close_the_loop_on_mujoco():
-    """Section 5.2's sensing on MuJoCo: the pose from encoders and quantised tactile readings.
-
-    The estimate errs by the readings' quantisation (half a count of 5.1e-5 m on
-    each palm, so at most that on the centre); the controller holds the ball on it.
+    """Section 5.2's sensing on MuJoCo (its default): the pose from encoders and quantised
+    tactile readings. The estimate errs by the readings' quantisation (half a count of
+    5.1e-5 m on each palm, so at most that on the centre); the controller holds the ball.
     """
-    from controller.mujoco_plant import Sensing
-    from controller.sensing import TABLE1_TACTILE_GAIN, table1_sensors
+    from controller.sensing import TABLE1_TACTILE_GAIN
 
-    sc = replace(preset("paper"), duration=0.3)
-    res = run_on_mujoco(sc, sensing=Sensing(sensors=table1_sensors(), estimate_pose=True))
+    res = simulate("paper", duration=0.3, plant="mujoco")
     m = res.metrics
-    assert m["pose_estimated"] and m["slip_events"] == 0 and m["separation_events"] == 0
+    assert m["tactile_sensing"] == "table1"
+    assert m["slip_events"] == 0 and m["separation_events"] == 0
     est, true = res.traj["zeta_estimated"], res.traj["zeta"]
-    assert est.shape == true.shape and np.all(np.isnan(est[0]))  # t = 0: palms not yet read
-    err = np.linalg.norm(est[1:, :2] - true[1:, :2], axis=1)
+    assert est.shape == true.shape
+    err = np.linalg.norm(est[:, :2] - true[:, :2], axis=1)
     assert 0 < err.max() <= max(TABLE1_TACTILE_GAIN) / 2 + 1e-6  # + soft-contact penetration
-    np.testing.assert_allclose(est[1:, 3:], true[1:, 3:], atol=1e-12)  # palms from encoders
+    np.testing.assert_allclose(est[:, 3:], true[:, 3:], atol=1e-12)  # palms from encoders

@@ -151,22 +151,23 @@ def test_failed_run_is_a_row_with_its_error(tmp_path):
     res = sweep(spec, tmp_path, _InProcess([]), progress=False)
     ok, bad = res.rows
     assert ok["error"] == "" and ok["slip_events"] == 0.0
-    assert bad["error"].startswith("SweepError: plant = 'soft'")
+    assert bad["error"].startswith("ScenarioError: plant: Input should be 'rigid' or 'mujoco'")
     assert pq.read_table(tmp_path / "results.parquet").to_pylist()[1]["slip_events"] is None
 
 
 def test_run_one_on_mujoco_with_table1_sensing_and_a_refused_softness(tmp_path):
+    """The plant and its contact settings are scenario fields; a too-soft one fails its run."""
     base = {"base": "paper", "set": {"duration": 0.02, "plant": "mujoco",
-                                    "sensing": {"sensors": "table1", "estimate_pose": True}}}
-    spec = {**base, "grid": {"mujoco_settings": [{"impratio": 10.0}, {"time_constant": 0.02}]}}
+                                    "tactile_sensing": "table1"}}
+    spec = {**base, "grid": {"mujoco": [{"impratio": 10.0}, {"time_constant": 0.02}]}}
     res = sweep(spec, tmp_path, _InProcess([]), progress=False)
     ok, soft = res.rows
-    assert ok["error"] == "" and ok["mujoco_settings"] == '{"impratio": 10.0}'
-    assert ok["pose_estimated"] == 1.0 and ok["slip_events"] == 0.0
-    assert ok["mujoco_max_penetration_m"] < 1e-6
-    assert soft["error"].startswith("MjcfError: time_constant = 0.02 s is too soft")
-    with pytest.raises(SweepError, match="only with plant = 'mujoco'"):
-        run_one({**expand({"base": "paper"})[0][0].scenario, "tactile_contacts": True}, 0)
+    assert ok["error"] == "" and ok["mujoco"] == '{"impratio": 10.0}'
+    assert ok["slip_events"] == 0.0 and ok["mujoco_max_penetration_m"] < 1e-6
+    assert "max_abs_estimate_error_after_1s_x_m" in ok  # the pose was estimated every tick
+    assert soft["error"].startswith("ScenarioError: mujoco: time_constant = 0.02 s is too soft")
+    rigid = run_one({**expand({"base": "paper"})[0][0].scenario, "duration": 0.02}, 0)
+    assert "mujoco_max_penetration_m" not in rigid  # the rigid plant has no MuJoCo metrics
 
 
 def test_cli_runs_a_sweep_and_resumes(tmp_path, capsys):

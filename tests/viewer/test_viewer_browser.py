@@ -139,9 +139,9 @@ def test_viewer_arms_match_the_python_kinematics(page):
     arms = page.evaluate("viewer.ARMS")
     for js, arm in zip(arms, (system.arm1, system.arm2)):
         assert js["base"] == list(arm.base) and js["lengths"] == list(arm.lengths)
-    from controller.simulate import BRANCHES
+    from planner.arms import DEFAULT_ELBOWS
 
-    assert [a["branch"] for a in arms] == list(BRANCHES)
+    assert [a["branch"] for a in arms] == list(DEFAULT_ELBOWS)
     assert page.evaluate("viewer.PALM_HALF_LENGTH") == system.palm_half_length
     scene = scene_from_plan(planner.plan(json.loads((ROOT / "examples" / "paper.json")
                                                     .read_text())))
@@ -175,7 +175,7 @@ def _open_file(page, path: Path) -> None:
 
 def test_viewer_opens_plan_and_request_files(page, tmp_path):
     """A plan file is shown as it is (its own theta1/theta2 drive the arms when present);
-    a request file is planned by the page's POST."""
+    a request file is planned by the page's POST, whose plan carries them too."""
     from planner.models import dump_plan_json
 
     request = json.loads((ROOT / "examples" / "paper.json").read_text())
@@ -195,7 +195,8 @@ def test_viewer_opens_plan_and_request_files(page, tmp_path):
     _open_file(page, tmp_path / "request.json")
     page.wait_for("viewer.source === 'request.json'")
     assert page.evaluate("viewer.samples") == 101
-    assert page.evaluate("viewer.arms") == "by inverse kinematics"
+    # the service's plans carry the arms' joint angles (theta1/theta2) now
+    assert page.evaluate("viewer.arms") == "from the plan's joint angles"
     (tmp_path / "notes.json").write_text("not json")
     _open_file(page, tmp_path / "notes.json")
     page.wait_for("document.getElementById('status').textContent.includes('is not JSON')")
