@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from planner import grasp
+from planner import grasp, objectives
 from planner.allocation import build_problem, diagnose, residuals
 from planner.backends import get_backend
 from planner.contact_location import contact_geometry, plan_contacts
@@ -58,12 +58,14 @@ def plan(request, *, backend: str | None = None) -> Plan:
     """
     req: PlanRequest = as_request(PlanRequest, request)
     be = get_backend(backend or req.backend)
+    objectives.check_supported(be, req.objective)
     ctx = prepare(req)
     sol = None
-    if be.name == "closed-form" and _plain(req.backend_options):
+    if (be.name == "closed-form" and req.objective.kind == "min_norm"
+            and _plain(req.backend_options)):
         sol = circle_allocation(ctx, be.tol(req.backend_options), be.version())
-    if sol is None:
-        sol = be.solve(ctx.problem, req.backend_options)  # Eqs. (15)-(20)
+    if sol is None:  # Eqs. (15)-(20)
+        sol = objectives.solve(be, ctx.problem, req.objective, req.backend_options)
     return assemble(ctx, sol, be.name)
 
 

@@ -26,7 +26,7 @@ from importlib.util import find_spec
 from planner.backends.base import Backend, Capabilities
 from planner.errors import SolverNotFound
 
-__all__ = ["Backend", "Capabilities", "available_backends", "get_backend"]
+__all__ = ["Backend", "Capabilities", "available_backends", "default_backend", "get_backend"]
 
 
 def _installed(package: str) -> bool:
@@ -100,3 +100,22 @@ def get_backend(name: str) -> Backend:
     if key in _FAMILIES and name in (family := _family(key)):
         return family[name]
     raise SolverNotFound(name, available_backends())
+
+
+def default_backend(dim: int, contacts: int, objective: str = "min_norm") -> str:
+    """Return the first installed backend (in registry order, the reference first) that can solve it.
+
+    ``closed-form`` for planar two-contact problems, ``cvxpy:CLARABEL`` otherwise. Families
+    are loaded in order and only as far as needed.
+
+    Raises
+    ------
+    SolverNotFound
+        No installed backend can solve such a problem.
+    """
+    for key in _FAMILIES:
+        for name, be in _family(key).items():
+            if be.supports(dim, contacts, objective) is None:
+                return name
+    raise SolverNotFound(f"any backend for {contacts} contacts in {dim}D ({objective})",
+                         available_backends())
