@@ -33,36 +33,54 @@ def _load(path: str) -> dict[str, Any]:
 
 
 def _summary(plan: Plan) -> str:
+    """Summarise a plan over its feasible samples, saying how many are not and why.
+
+    Infeasible samples carry zero forces (and arm samples out of reach no joint angles),
+    so ranges, angles and margins are taken over ``plan.feasible()`` only; a plan with
+    none says so instead of printing the zeros as if they were results.
+    """
     import numpy as np
 
     t = plan.array("t")
-    a1, a2 = plan.array("friction_angle1"), plan.array("friction_angle2")
+    ok = plan.feasible()
+    n_ok = int(np.count_nonzero(ok))
     lines = [
         f"status            {plan.status.value} ({plan.solver.backend}, {plan.solver.solver_version})",
-        f"samples           {len(t)} over {t[-1] - t[0]:.3f} s",
-        f"phi1 range        [{np.min(plan.array('phi1')):.4f}, {np.max(plan.array('phi1')):.4f}] rad",
-        f"phi2 range        [{np.min(plan.array('phi2')):.4f}, {np.max(plan.array('phi2')):.4f}] rad",
-        f"f_cc range        [{np.min(plan.array('f_cc')):.6f}, {np.max(plan.array('f_cc')):.6f}] N",
-        f"normal forces     >= {min(np.min(plan.array('normal_force1')), np.min(plan.array('normal_force2'))):.4f} N",
-        f"max |friction angle| {max(np.abs(a1).max(), np.abs(a2).max()):.3e} rad",
-        f"min friction margin  {np.min(plan.array('friction_margin')):.4f} rad",
-        f"force closure     {int(np.sum(plan.array('force_closure')))}/{len(t)} samples",
-        f"balance residual  {plan.solver.max_balance_residual:.2e}",
-        f"cone violation    {plan.solver.max_cone_violation:.2e} N",
-        (f"solve time        {plan.solver.solve_time_s * 1e3:.3f} ms "
-         f"(build {plan.solver.build_time_s * 1e3:.3f} ms)"),
+        f"samples           {len(t)} over {t[-1] - t[0]:.3f} s; {n_ok} feasible"
+        + ("" if n_ok == len(t) else f", {len(t) - n_ok} not (statistics below over the feasible)"),
     ]
+    if n_ok:
+        def col(name: str) -> np.ndarray:
+            return plan.array(name)[ok]
+
+        a1, a2 = col("friction_angle1"), col("friction_angle2")
+        lines += [
+            f"phi1 range        [{col('phi1').min():.4f}, {col('phi1').max():.4f}] rad",
+            f"phi2 range        [{col('phi2').min():.4f}, {col('phi2').max():.4f}] rad",
+            f"f_cc range        [{col('f_cc').min():.6f}, {col('f_cc').max():.6f}] N",
+            f"normal forces     >= {min(col('normal_force1').min(), col('normal_force2').min()):.4f} N",
+            f"max |friction angle| {max(np.abs(a1).max(), np.abs(a2).max()):.3e} rad",
+            f"min friction margin  {col('friction_margin').min():.4f} rad",
+            f"force closure     {int(np.sum(plan.array('force_closure')[ok]))}/{n_ok} feasible samples",
+            f"balance residual  {plan.solver.max_balance_residual:.2e}",
+            f"cone violation    {plan.solver.max_cone_violation:.2e} N",
+        ]
+    else:
+        lines.append("no feasible sample: no ranges, angles or residuals to report")
+    lines.append(f"solve time        {plan.solver.solve_time_s * 1e3:.3f} ms "
+                 f"(build {plan.solver.build_time_s * 1e3:.3f} ms)")
     counts: dict[str, int] = {}
     for s in plan.sample_status:
         counts[s] = counts.get(s, 0) + 1
     lines.append("sample status     " + ", ".join(f"{k}: {v}" for k, v in counts.items()))
+    lines += [f"warning           {w}" for w in plan.warnings]
     if plan.diagnosis is not None:
         lines.append(f"diagnosis         {plan.diagnosis.message}")
     return "\n".join(lines)
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    """Plan a request file and print a summary; exit 3 if the plan is infeasible."""
+    """Plan a request file and print a summary; exit 3 if the plan cannot be carried out."""
     import planner
 
     plan = planner.plan(_load(args.request), backend=args.backend)
@@ -72,7 +90,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
         Path(args.output).write_bytes(encode_plan(plan, format_from_path(args.output)))
         print(f"plan written to {args.output}")
     print(_summary(plan))
-    return 0 if not plan.status.is_infeasible else 3
+    # 3: the plan cannot be carried out (forces infeasible, or the arms cannot realise it)
+    unrealisable = plan.status.value in ("unreachable", "collision", "joint_limit", "torque_limit")
+    return 3 if plan.status.is_infeasible or unrealisable else 0
 
 
 # what each family's "build" and "solve" columns hold (printed under the table)

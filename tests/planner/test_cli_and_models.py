@@ -123,3 +123,29 @@ def test_examples_paper_json_is_the_papers_request(paper_request):
     from planner.paper import paper_request as canonical
 
     assert paper_request == canonical()
+
+
+def test_plan_summary_is_over_feasible_samples_and_names_the_warnings(tmp_path, capsys):
+    """Issue 7, honest summaries: a plan out of reach reports no zero-filled 'results'."""
+    from planner.cli import main
+
+    req = tmp_path / "far.json"
+    req.write_text(json.dumps({"trajectory": {"kind": "sinusoid", "y": 0.6, "duration": 0.5,
+                                              "rate": 100}}))
+    assert main(["plan", str(req)]) == 3  # the arms cannot carry it out
+    out = capsys.readouterr().out
+    assert "status            unreachable" in out
+    assert "0 feasible, 51 not" in out and "no feasible sample" in out
+    assert "max |friction angle|" not in out  # no statistics of zero-filled samples
+    assert "warning           unreachable: 51 of 51 samples" in out
+    assert "arm 1 out of reach at t = 0 s (sample 0)" in out
+
+
+def test_plan_summary_counts_force_closure_over_feasible_samples(tmp_path, capsys):
+    from planner.cli import main
+
+    req = tmp_path / "paper_short.json"
+    req.write_text(json.dumps({"trajectory": {"kind": "sinusoid", "duration": 0.5, "rate": 100}}))
+    assert main(["plan", str(req)]) == 0
+    out = capsys.readouterr().out
+    assert "51 feasible" in out and "force closure     51/51 feasible samples" in out
