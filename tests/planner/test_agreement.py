@@ -5,7 +5,6 @@ sweep, 2D and 3D, 2-8 contacts; each problem's feasibility is certified by const
 (forces strictly inside the cones, or a separating half-space), not by a solver.
 """
 
-import numpy as np
 import pytest
 
 from bench.bench_agreement import cases, random_case, verdict

@@ -31,7 +31,7 @@ def grasp(seed: int, l: int):
 def spatial(request):
     seed, l = request.param
     pts, nrm, f, m = grasp(seed, l)
-    kw = dict(min_normal_force=1.0)
+    kw = {"min_normal_force": 1.0}
     base = planner.allocate(pts, nrm, MU, f, m, backend="cvxpy:CLARABEL", **kw)
     runs = {b: planner.allocate(pts, nrm, MU, f, m, backend=b, objective="max_margin",
                                 max_normal_force=FMAX, **kw) for b in CONIC}
@@ -241,7 +241,7 @@ def test_array_api_in_2d_matches_the_request_api():
 
 
 def test_array_api_infeasible_has_a_diagnosis():
-    pts, nrm, _, f, _ = _cradle(tilt=np.pi / 3, mu=0.1, fcc=10.0)
+    pts, nrm, _, _f, _ = _cradle(tilt=np.pi / 3, mu=0.1, fcc=10.0)
     res = planner.allocate(pts, nrm, 0.1, [0.0, 4.2], 0.0, critical_force=10.0,
                            objective="max_margin")
     assert res.status.value == "infeasible" and res.diagnosis is not None
