@@ -362,6 +362,33 @@ def test_closed_form_feasibility_edge_agrees_with_quadprog(swap, fcc):
     assert set(cf.status[ok]) == {"optimal"}
 
 
+@pytest.mark.parametrize("gap", [1e-3, 1e-6])
+def test_closed_form_calls_a_small_infeasibility_gap_infeasible(gap):
+    """Palms under a disc (normals 0.9 rad above horizontal, outside each other's cone of
+    mu = 0.5, so Eq. (17) fails and the squeeze window is bounded) pushed sideways until the
+    window of the null-space coordinate closes: just past it, lo - hi = ``gap`` [N]. The
+    closed form must say infeasible there, as quadprog does; its round-off allowance (1e-12)
+    is no licence to pass small gaps as feasible."""
+    def problem(fx):
+        return _cradle(np.array([0.9]), 0.5, None, load=(fx, 4.2))
+
+    def interval_gap(fx):
+        lo, hi = get_backend("closed-form").solve(problem(fx)).extras["lambda_interval"]
+        return float(lo[0] - hi[0])
+
+    a, b = 0.0, 6.0  # feasible at a, infeasible at b; the gap grows linearly with fx
+    assert interval_gap(a) < 0 < interval_gap(b)
+    for _ in range(200):  # bisect on the lateral load for lo - hi = gap
+        m = 0.5 * (a + b)
+        a, b = (a, m) if interval_gap(m) > gap else (m, b)
+    fx = b
+    assert gap <= interval_gap(fx) < 1.01 * gap
+    assert get_backend("closed-form").solve(problem(fx)).infeasible().all()
+    assert get_backend("qpsolvers:quadprog").solve(problem(fx)).infeasible().all()
+    ok = problem(a - 1e-3)  # and just inside, both find forces
+    assert not get_backend("closed-form").solve(ok).infeasible().any()
+
+
 @pytest.mark.parametrize("swap", [False, True])
 def test_closed_form_without_a_set_point_is_the_minimum_norm_split(swap):
     """No f_cc^d and wide cones: lambda = 0, the forces are A^+ w (KKT with no active row)."""
