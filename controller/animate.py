@@ -274,7 +274,10 @@ def scene_from_run(run_dir: Path | str, system: System | None = None,
     zeros = np.zeros(len(c["t"]))
     name = metrics.get("scenario", Path(run_dir).name)
     ff = metrics.get("feedforward_phi")
-    title = title or (f"simulation: scenario {name}, ball R = {R:.3f} m, mu = {mu:.2f}"
+    plant = metrics.get("plant", "rigid")
+    title = title or (f"simulation: scenario {name}"
+                      + ("" if plant == "rigid" else f" on {plant}")
+                      + f", ball R = {R:.3f} m, mu = {mu:.2f}"
                       + ("" if ff is None else f", {'with' if ff else 'without'} phi "
                                                f"feed-forward"))
     return Scene(t=c["t"], pose=pose, theta1=theta1, theta2=theta2,

@@ -267,7 +267,7 @@ def setup(sc: Scenario, plan_source=None, controller=None) -> Setup:
                                  c, sensors, sc.tactile_noise, rng)
     pose_noise = sc.tactile_noise if tactile is None else 0.0  # else: in the readings
     return Setup(plan, arrays, ref, true, est, model_errors, plant, state, controller,
-                 Sensors(rng, R, pose_noise, sc.force_noise, sc.force_from_sensor),
+                 Sensors(rng, R, pose_noise, sc.force_noise, sc.force_from_sensor, sc.backlash),
                  Actuators(comp, sc.friction_smoothing, res), squeeze, times, tactile)
 
 
@@ -331,12 +331,14 @@ def run(sc: Scenario, plan_source=None, progress: bool = True, controller=None) 
         zeta = np.r_[q[6:9], q[0:3].sum(), q[3:6].sum()]
         zeta_dot = np.r_[qd[6:9], qd[0:3].sum(), qd[3:6].sum()]
         c_obs = None
+        theta_m = s.sensors.encoders(q[:6], tau_cmd)  # motor-side encoders (backlash)
         if s.tactile is not None:  # Section 5.2: the pose from encoders and tactile contacts
-            est = s.tactile(q)
+            est = s.tactile(q, theta_m)
             zeta_m, c_obs = est.zeta, est.c
             estimates.append(est.zeta)
         else:
             zeta_m = s.sensors.pose(zeta)
+            zeta_m[3:5] = theta_m[0:3].sum(), theta_m[3:6].sum()
         if cs_last is None:
             cs_last = plant.contact(q, qd, tau_cmd, t)[1]
         y2_meas = s.sensors.force(cs_last.f1, zeta_m)

@@ -87,8 +87,9 @@ def compute_metrics(traj, plant: Plant, true: System, est: System, sc: Scenario,
         extra.update({
             "max_abs_estimate_error_after_1s_x_m": mx(e_est[late, 0]),
             "max_abs_estimate_error_after_1s_y_m": mx(e_est[late, 1]),
-            "max_abs_estimated_error_after_1s_x_m": mx(np.abs(d_est[late, 0])),
-            "max_abs_estimated_error_after_1s_y_m": mx(np.abs(d_est[late, 1])),
+            # the tracking error as the controller (and Figs. 11-13) saw it
+            "max_abs_estimated_tracking_error_after_1s_x_m": mx(np.abs(d_est[late, 0])),
+            "max_abs_estimated_tracking_error_after_1s_y_m": mx(np.abs(d_est[late, 1])),
         })
     if hasattr(plant, "diagnostics"):
         extra.update(plant.diagnostics())

@@ -20,14 +20,24 @@ with a squeeze ``initial_squeeze`` [N] below f_cc^d (see
 :data:`DEFAULT_PAPER_SQUEEZE`), so that f_cc rises as the first-order system of
 Figure 9(a). ``initial_offset`` (3,) [m, m, rad] displaces the object's start.
 
-``experiment`` (Section 5.2): f_cc^d = 12 N and what made the real system
-differ: model parameter errors (object mass and link masses, centres of mass
+``experiment`` (Sections 5.2-5.3): f_cc^d = 12 N and the causes the paper
+states for the experiment's errors. Table 1 was measured, so the model error is
+small (2-5 %); the object pose is estimated every tick from the encoders and the
+palms' tactile sensors (Table 1's gain, offset and 12-bit quantisation, with
+1 mm of noise: "very noisy"); robot 1's wrist force sensor (0.2 N noise) closes
+the force loop; Coulomb joint friction (Table 1) compensated with a 10-20 %
+error; DAC torque quantisation (Table 1); and a gear backlash of 2 mrad per
+joint between motor-side encoders and links. Everything random is drawn from
+``seed``.
+
+``experiment-model-error``: the earlier experiment preset, the same f_cc^d and
+sensors, but model parameter errors (object mass and link masses, centres of mass
 and inertias off by a fraction drawn in [10 %, 20 %] with random sign),
 Coulomb joint friction and DAC torque quantisation from Table 1 (compensated by
 the controller with its own friction estimate, off by the same kind of
 fraction), noisy tactile contact locations (which the object pose is estimated
 from) and a noisy force sensor on robot 1 only (the force loop uses its
-e12' F_1). Everything random is drawn from ``seed``.
+e12'F_1), the pose perturbed by the tactile noise directly.
 """
 
 from __future__ import annotations
@@ -142,6 +152,8 @@ class Scenario:
     tactile_noise: standard deviation of the tactile contact-location noise [m].
     force_noise: standard deviation of robot 1's force-sensor noise [N].
     force_from_sensor: the force loop uses robot 1's sensor instead of the model.
+    backlash: gear play of each joint [rad]; the motor-side encoders read the joint
+        angles off by half of it, on the side the torque pushes.
     plant: "rigid" (the rolling model of Eqs. (5)-(6)) or "mujoco" (MuJoCo's contacts).
     mujoco: MuJoCo's step and contact settings (:class:`MujocoContact`); too soft is refused.
     tactile_sensing: per tick, read both palms' contact coordinates and estimate the
@@ -175,6 +187,7 @@ class Scenario:
     tactile_noise: Annotated[float, Field(ge=0.0, le=0.1)] = 0.0
     force_noise: Annotated[float, Field(ge=0.0, le=1e3)] = 0.0
     force_from_sensor: bool = False
+    backlash: Annotated[float, Field(ge=0.0, le=0.1)] = 0.0
     plant: Literal["rigid", "mujoco"] = "rigid"
     mujoco: MujocoContact = Field(default_factory=MujocoContact)
     tactile_sensing: Literal["off", "exact", "table1"] | None = None
@@ -219,6 +232,8 @@ class Scenario:
 
 
 FIELDS = tuple(Scenario.__dataclass_fields__)
+#: The named scenarios (module docstring).
+PRESETS = ("paper", "experiment", "experiment-model-error")
 
 
 def make_scenario(base: Scenario | None = None, **fields) -> Scenario:
@@ -253,13 +268,20 @@ def experiment_request() -> dict:
 
 
 def preset(name: str) -> Scenario:
-    """``paper`` or ``experiment`` (module docstring), or a scenario file (see :func:`load`)."""
+    """``paper``, ``experiment`` or ``experiment-model-error`` (module docstring), or a
+    scenario file (see :func:`load`)."""
     if name == "paper":
         f = EXAMPLES / "paper.json"
         req = json.loads(f.read_text()) if f.exists() else PAPER_REQUEST
         return make_scenario(name="paper", request=req)
     if name == "experiment":
         return make_scenario(name="experiment", request=experiment_request(),
+                             model_error=(0.02, 0.05), coulomb_friction=True,
+                             friction_estimate_error=(0.1, 0.2), quantize_torque=True,
+                             tactile_sensing="table1", tactile_noise=1e-3, force_noise=0.2,
+                             force_from_sensor=True, backlash=2e-3, substeps=2)
+    if name == "experiment-model-error":
+        return make_scenario(name="experiment-model-error", request=experiment_request(),
                              model_error=(0.1, 0.2), coulomb_friction=True,
                              friction_estimate_error=(0.1, 0.2), quantize_torque=True,
                              tactile_noise=1e-3, force_noise=0.2, force_from_sensor=True,
@@ -273,8 +295,8 @@ def from_dict(data: Any, default_name: str = "scenario") -> Scenario:
         raise ScenarioError("", f"a scenario is a JSON object, got {type(data).__name__}")
     data = dict(data)
     base = data.pop("base", "paper")
-    if base not in ("paper", "experiment"):
-        raise ScenarioError("base", f"must be 'paper' or 'experiment', got {base!r}")
+    if base not in PRESETS:
+        raise ScenarioError("base", f"must be one of {', '.join(PRESETS)}, got {base!r}")
     data.setdefault("name", default_name)
     return make_scenario(preset(base), **data)
 
@@ -285,7 +307,7 @@ def load(path: str | Path) -> Scenario:
     try:
         text = p.read_text()
     except FileNotFoundError:
-        raise ScenarioError("scenario", f"no scenario {str(path)!r}: use paper, experiment "
+        raise ScenarioError("scenario", f"no scenario {str(path)!r}: use paper, experiment, experiment-model-error "
                             "or a JSON file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError("scenario", f"cannot read {str(path)!r}: {exc}") from None

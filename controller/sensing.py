@@ -208,7 +208,8 @@ class TactileSensing:
             d = d + self.rng.normal(0.0, self.noise, 2)
         return d
 
-    def __call__(self, q: np.ndarray) -> PoseEstimate:
-        """The pose estimate (zeta, contact constants) from encoders and readings at q."""
-        return estimate_pose(np.asarray(q)[:6], self.read(q), self.model_arms, self.radius,
-                             self.c0)
+    def __call__(self, q: np.ndarray, theta: np.ndarray | None = None) -> PoseEstimate:
+        """The pose estimate (zeta, contact constants) from the encoders' joint angles theta
+        (6,) [rad] (default: the true ones, q[:6]) and the readings at the true state q."""
+        theta = np.asarray(q)[:6] if theta is None else theta
+        return estimate_pose(theta, self.read(q), self.model_arms, self.radius, self.c0)

@@ -6,6 +6,11 @@ rolling geometry of the disc (a shift of d_i along the palm moves the ball by
 half of it along t_i and turns it by d_i / R, averaged over the palms). The
 force loop can read e12' F_1 from robot 1's wrist sensor (one period old, with
 Gaussian noise) instead of the model.
+
+Backlash (Section 5.3 names it among the experiment's error sources): the
+encoders sit on the motor side of the gears, so with a play of ``backlash`` [rad]
+per joint the motor leads the link by half the play on the side the torque
+pushes: an encoder reads ``theta + (backlash / 2) sign(tau)``.
 """
 
 from __future__ import annotations
@@ -25,15 +30,25 @@ class Sensors:
     tactile_noise: standard deviation of each d_i [m].
     force_noise: standard deviation of each component of F_1 [N].
     force_from_sensor: read e12' F_1 from the sensor (else None: the model's).
+    backlash: gear play of each joint [rad] between motor-side encoder and link.
     """
 
     def __init__(self, rng: np.random.Generator, radius: float, tactile_noise: float = 0.0,
-                 force_noise: float = 0.0, force_from_sensor: bool = False):
+                 force_noise: float = 0.0, force_from_sensor: bool = False,
+                 backlash: float = 0.0):
         self.rng = rng
         self.R = radius
         self.tactile_noise = tactile_noise
         self.force_noise = force_noise
         self.force_from_sensor = force_from_sensor
+        self.backlash = float(backlash)
+
+    def encoders(self, theta: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Joint angles (6,) [rad] as the motor-side encoders read them under torques tau [N m]."""
+        theta = np.asarray(theta, dtype=float)
+        if self.backlash == 0.0:
+            return theta.copy()
+        return theta + 0.5 * self.backlash * np.sign(np.asarray(tau, dtype=float))
 
     def pose(self, zeta: np.ndarray) -> np.ndarray:
         """The task-space point as measured (object pose from tactile d_i; palms exact)."""

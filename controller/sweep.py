@@ -540,7 +540,9 @@ def plot_sweep(rows: list[dict], params: list[str], metrics: list[str], outdir: 
                 line(reference[m], color="tab:red", ls="--", lw=1.5, label="reference")
             ax.grid(alpha=0.3)
         axes[0][0].legend(fontsize=8)
-        fig.suptitle(title, fontsize=10)
+        import textwrap
+
+        fig.suptitle("\n".join(textwrap.wrap(title, 60)), fontsize=10)  # long metric names
         fig.tight_layout()
         path = outdir / f"sweep_{m}.png"
         fig.savefig(path, dpi=110)

@@ -29,7 +29,7 @@ def main() -> int:
     print("== Plan of the paper's scenario (examples/paper.json) ==")
     print(_summary(plan))
     plot_plan(plan, OUT / "paper_plan.png", "examples/paper.json")
-    from controller.animate import animate_plan, animate_run
+    from controller.animate import animate_plan
 
     info = animate_plan(plan, OUT / "paper_plan.mp4", title="paper scenario plan "
                         "(examples/paper.json): Eq. (35), T_m = 4 s, f_cc^d = 10 N, mu = 0.5")
@@ -54,7 +54,8 @@ def main() -> int:
     rows = []
     for ff, folder in ((False, "paper_sim"), (True, "paper_sim_feedforward")):
         result = run(replace(preset("paper"), feedforward_phi=ff), progress=True)
-        write_outputs(result, OUT / folder)
+        # simulate writes the paper scenario's animation (not again for the feed-forward run)
+        write_outputs(result, OUT / folder, animation="animation.mp4" if not ff else None)
         m = result.metrics
         rows.append((folder, m))
         print(f"  {folder}: peak error x {1e3 * m['max_abs_error_x_m']:.2f} mm, "
@@ -64,8 +65,7 @@ def main() -> int:
               f"max phi error after 1 s {m['max_phi_error_after_1s_rad']:.2e} rad; "
               f"slip {m['slip_events']}, separation {m['separation_events']}; "
               f"{m['realtime_ratio']:.2f}x real time")
-    info = animate_run(OUT / "paper_sim", OUT / "paper_sim" / "animation.mp4")
-    print(f"  animation paper_sim/{info.path.name}: {info.frames} frames, {info.duration:.2f} s")
+    print("  animation paper_sim/animation.mp4")
     ratio = rows[0][1]["max_phi_error_after_1s_rad"] / rows[1][1]["max_phi_error_after_1s_rad"]
     print(f"  feed-forward of the planned phi rates cuts the phi lag of Figure 8 {ratio:.0f}x")
     print(f"\nResults in {OUT}/ : paper_plan.json, paper_plan.png, paper_plan.mp4, "

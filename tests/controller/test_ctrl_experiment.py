@@ -1,4 +1,4 @@
-"""The experiment scenario (Section 5.2): Eq. (45) along the run, cones, reproducibility."""
+"""The experiment-model-error scenario (Section 5.2): Eq. (45) along the run, cones, seeds."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ SRC = InProcessPlanSource()  # the real planner
 
 @pytest.fixture(scope="module")
 def experiment_run():
-    return run(replace(preset("experiment"), duration=1.5), SRC, progress=False)
+    return run(replace(preset("experiment-model-error"), duration=1.5), SRC, progress=False)
 
 
 def test_force_loop_drives_f_cc_to_its_set_point_despite_model_errors(experiment_run):
@@ -40,7 +40,7 @@ def test_force_loop_drives_f_cc_to_its_set_point_despite_model_errors(experiment
 def test_with_the_force_loop_open_f_cc_stays_off(experiment_run):
     """Mutation check for the test above: force_pole = 0 (no force feedback) leaves f_cc
     near its initial squeeze; the criterion above fails."""
-    r = run(replace(preset("experiment"), duration=1.2, force_pole=0.0), SRC, progress=False)
+    r = run(replace(preset("experiment-model-error"), duration=1.2, force_pole=0.0), SRC, progress=False)
     late = r.traj["t"] >= 1.0
     assert np.max(np.abs(r.traj["f_cc_d"][late] - r.traj["f_cc"][late])) > 5.0
 
@@ -52,7 +52,7 @@ def test_experiment_contacts_stay_in_their_cones(experiment_run):
 
 
 def test_experiment_is_reproducible_by_seed():
-    sc = replace(preset("experiment"), duration=0.05, seed=5)
+    sc = replace(preset("experiment-model-error"), duration=0.05, seed=5)
     a = run(sc, SRC, progress=False).traj
     b = run(sc, SRC, progress=False).traj
     c = run(replace(sc, seed=6), SRC, progress=False).traj
@@ -65,7 +65,7 @@ def test_experiment_with_position_integral_meets_the_papers_bounds():
     error of about 0.03 x the acceleration error (k2 / k0): over the issue's +/- 1 cm and
     +/- 5 deg (reported, not hidden). With the optional integral term (not in the paper)
     the Figures 11-13 bounds hold."""
-    m = run(replace(preset("experiment"), duration=3.0, position_integral=True), SRC,
+    m = run(replace(preset("experiment-model-error"), duration=3.0, position_integral=True), SRC,
             progress=False).metrics
     assert m["max_abs_error_after_1s_x_m"] < 0.01 and m["max_abs_error_after_1s_y_m"] < 0.01
     assert m["max_friction_angle1_after_1s_rad"] < np.radians(5.0)

@@ -38,6 +38,13 @@ MALFORMED = {
     "model_error_above_one": ({"model_error": [1.5, 2.0]}, "model_error"),
     "tactile_noise_negative": ({"tactile_noise": -1e-3}, "tactile_noise"),
     "seed_negative": ({"seed": -1}, "seed"),
+    "plant_unknown": ({"plant": "bullet"}, "plant"),
+    "mujoco_default_softness": ({"plant": "mujoco", "mujoco": {"time_constant": 0.02}},
+                                "too soft to hold a rolling contact"),
+    "mujoco_unknown_setting": ({"mujoco": {"stiffness": 1e6}}, "mujoco.stiffness"),
+    "mujoco_step_not_dividing": ({"plant": "mujoco", "control_rate": 3000}, "control_rate"),
+    "tactile_unknown": ({"tactile_sensing": "camera"}, "tactile_sensing"),
+    "backlash_negative": ({"backlash": -1e-3}, "backlash"),
     "base_unknown": ({"base": "moon"}, "base"),
     "request_not_object": ({"request": "paper"}, "request"),
     "ellipse_not_simulated": ({"request": {"object": {"shape": {
@@ -123,3 +130,14 @@ def test_file_fields_override_the_base(tmp_path):
     sc = from_dict({"base": "experiment", "duration": 0.3, "seed": 4})
     assert sc.duration == 0.3 and sc.seed == 4 and sc.force_from_sensor
     assert sc.plan_request.critical_force == 12.0  # the experiment's request is kept
+
+
+def test_experiment_presets_the_papers_causes_and_keeps_the_model_error_one():
+    """Sections 5.2-5.3: small model error, tactile pose estimate, force sensor, friction,
+    DAC, backlash; the earlier preset lives on as experiment-model-error."""
+    new, old = preset("experiment"), preset("experiment-model-error")
+    assert new.model_error == (0.02, 0.05) and old.model_error == (0.1, 0.2)
+    assert new.tactile == "table1" and new.tactile_noise == 1e-3 and new.backlash == 2e-3
+    assert new.force_from_sensor and new.coulomb_friction and new.quantize_torque
+    assert old.tactile == "off" and old.backlash == 0.0
+    assert from_dict({"base": "experiment-model-error"}).model_error == (0.1, 0.2)

@@ -104,3 +104,33 @@ def test_pose_from_quantised_readings_errs_by_the_quantisation():
     t1 = np.array([-np.sin(ph1), np.cos(ph1)])
     np.testing.assert_allclose(est2.zeta[:2] - zeta[:2], 0.5 * delta * t1, atol=1e-12)
     assert est2.centre_mismatch == pytest.approx(delta, rel=1e-9)
+
+
+def test_backlash_offsets_the_encoders_by_half_the_play_on_the_torques_side():
+    """Motor-side encoders read theta + (b / 2) sign(tau); the controller sees phi_i so."""
+    from controller.sensors import Sensors
+    from controller.simulate import simulate
+
+    s = Sensors(np.random.default_rng(0), 0.11, backlash=2e-3)
+    np.testing.assert_allclose(s.encoders(np.zeros(6), np.array([1, -1, 2, -3, 0.5, 1.0])),
+                               [1e-3, -1e-3, 1e-3, -1e-3, 1e-3, 1e-3])
+    res = simulate("paper", duration=0.01, backlash=2e-3)
+    tr = res.traj
+    # the torque the encoders see at tick k is the one commanded at tick k - 1
+    off = tr["zeta_meas"][1:, 3:5] - tr["zeta"][1:, 3:5]
+    tau = tr["tau_applied"][:-1]
+    expect = 1e-3 * np.column_stack([np.sign(tau[:, :3]).sum(1), np.sign(tau[:, 3:]).sum(1)])
+    np.testing.assert_allclose(off, expect, atol=1e-15)
+    assert np.all(np.abs(off) > 0)
+
+
+def test_tactile_estimate_uses_the_encoders_and_the_readings():
+    """The paper scenario with exact readings on the rigid plant: the estimate is the truth;
+    with Table 1's sensors it errs by at most half a count on the centre."""
+    from controller.simulate import simulate
+
+    exact = simulate("paper", duration=0.05, tactile_sensing="exact").traj
+    np.testing.assert_allclose(exact["zeta_estimated"], exact["zeta"], atol=1e-12)
+    t1 = simulate("paper", duration=0.05, tactile_sensing="table1").traj
+    err = np.linalg.norm(t1["zeta_estimated"][:, :2] - t1["zeta"][:, :2], axis=1)
+    assert 0 < err.max() <= max(TABLE1_TACTILE_GAIN) / 2 + 1e-12

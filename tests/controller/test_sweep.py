@@ -180,3 +180,18 @@ def test_cli_runs_a_sweep_and_resumes(tmp_path, capsys):
     assert row["seed"] == 3 and row["error"] == "" and row["slip_events"] == 0.0
     assert main(["sweep", str(f), "--no-progress"]) == 0
     assert "(0 run now, 1 reused)" in capsys.readouterr().out
+
+
+def test_experiment_preset_seeded_sweep_true_contacts_in_cones(tmp_path):
+    """A small seeded version of the 50-seed sweep of the experiment preset (the paper's
+    causes): estimated and true errors reported, the true contacts in their cones."""
+    spec = {"base": "experiment", "set": {"duration": 1.02}, "seeds": [0, 1]}
+    res = sweep(spec, tmp_path, _InProcess([]), progress=False)
+    for r in res.rows:
+        assert r["error"] == "" and r["slip_events"] == 0.0 and r["separation_events"] == 0.0
+        assert r["max_friction_angle_rad"] < math.atan(0.5)
+        # the estimate (encoders, backlash, noisy tactile readings) is not the truth...
+        assert r["max_abs_estimate_error_after_1s_y_m"] > 1e-4
+        # ...and the tracking error as the controller saw it is the reported figure
+        assert r["max_abs_estimated_tracking_error_after_1s_x_m"] < 0.01
+        assert r["max_abs_estimated_tracking_error_after_1s_y_m"] < 0.016
