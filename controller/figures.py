@@ -115,8 +115,11 @@ def plot_all(result, outdir: Path) -> list[Path]:
     ax[2].plot(t, 1e3 * (c["x"] - c["x_d"]), label="x_O - x_O^d")
     ax[2].plot(t, 1e3 * (c["y"] - c["y_d"]), label="y_O - y_O^d")
     if "x_est" in c:  # Section 5.2: what the controller saw, from encoders and tactile contacts
-        ax[2].plot(t, 1e3 * (c["x_est"] - c["x_d"]), ":", label="estimated x_O - x_O^d")
-        ax[2].plot(t, 1e3 * (c["y_est"] - c["y_d"]), ":", label="estimated y_O - y_O^d")
+        # drawn faint and under the true errors, which they would hide (tactile noise)
+        ax[2].plot(t, 1e3 * (c["x_est"] - c["x_d"]), lw=0.6, alpha=0.45, zorder=1,
+                   color="tab:green", label="estimated x_O - x_O^d")
+        ax[2].plot(t, 1e3 * (c["y_est"] - c["y_d"]), lw=0.6, alpha=0.45, zorder=1,
+                   color="tab:red", label="estimated y_O - y_O^d")
     ax[2].set_ylabel("error [mm]")
     _plain(ax[2])
     ax[2].set_xlabel("t [s]")
