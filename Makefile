@@ -30,6 +30,8 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.bench_planner
 	$(BIN)/python -m bench.bench_simulate
 	$(BIN)/python -m bench.bench_service
+	$(BIN)/python -m bench.bench_encoding
+	$(BIN)/python -m bench.bench_agreement
 
 openapi: $(STAMP)
 	$(BIN)/python -m service.openapi_dump openapi/openapi.json
