@@ -31,7 +31,6 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.bench_simulate
 	$(BIN)/python -m bench.bench_service
 	$(BIN)/python -m bench.bench_encoding
-	$(BIN)/python -m bench.bench_agreement
 
 openapi: $(STAMP)
 	$(BIN)/python -m service.openapi_dump openapi/openapi.json
