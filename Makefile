@@ -1,12 +1,13 @@
 # rolling-contacts: two commands set everything up on a fresh machine.
 #   make demo   creates .venv, installs, runs the paper's scenario end to end
-#   make test   creates .venv, installs with the dev extra, runs the whole suite
+#   make test   creates .venv, installs with the dev extra (and Debian's chromium for the
+#               browser tests, when missing), runs the whole suite
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-dev
 
-.PHONY: demo test install bench openapi serve lint mutate clean contract
+.PHONY: demo test install browser bench openapi serve lint mutate clean contract
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -21,7 +22,13 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/python -m examples.demo
 
-test: $(STAMP)
+# The browser tests (offline /docs, the /viewer page) drive Debian's headless chromium.
+browser:
+	@command -v chromium >/dev/null 2>&1 || { \
+	    echo "installing Debian's chromium for the browser tests (needs root)"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; }
+
+test: $(STAMP) browser
 	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
 bench: $(STAMP)
