@@ -11,13 +11,10 @@ Issue 13's goal: a Python client decodes the paper plan in under 20 ms.
 
 from __future__ import annotations
 
-import gc
-import statistics
-import time
-
 import orjson
 
 import planner
+from bench.bench_planner import _median_time
 from planner.encoding import decode_arrow_columns, decode_npz_columns, decode_plan, encode_plan
 from planner.paper import paper_request
 
@@ -25,18 +22,7 @@ DECODERS = {"json": orjson.loads, "npz": decode_npz_columns, "arrow": decode_arr
 
 
 def _median_s(fn, repeat: int = 7) -> float:
-    fn()
-    gc.collect()
-    gc.disable()
-    try:
-        times = []
-        for _ in range(repeat):
-            t = time.perf_counter()
-            fn()
-            times.append(time.perf_counter() - t)
-    finally:
-        gc.enable()
-    return statistics.median(times)
+    return _median_time(fn, repeat)
 
 
 def main() -> None:

@@ -9,21 +9,14 @@ from __future__ import annotations
 
 import copy
 import json
-import os
-import socket
 import subprocess
-import sys
-import time
-from pathlib import Path
 
-import httpx
 import numpy as np
 import pytest
 
 from controller.plan_source import HttpPlanSource, InProcessPlanSource
 from controller.simulate import PAPER_REQUEST, from_dict, run
-
-BIN = Path(sys.executable).parent
+from tests.live_server import BIN, serve
 
 
 def _scenario() -> dict:
@@ -35,34 +28,8 @@ def _scenario() -> dict:
 
 @pytest.fixture(scope="module")
 def server():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    proc = subprocess.Popen(
-        [str(BIN / "rolling-contacts"), "serve", "--host", "127.0.0.1", "--port", str(port),
-         "--log-level", "warning"],
-        env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            if proc.poll() is not None:
-                pytest.fail(f"server exited: {proc.stdout.read().decode()[-2000:]}")
-            try:
-                if httpx.get(f"{url}/readyz", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline:
-                pytest.fail("server not ready after 60 s")
-            time.sleep(0.1)
+    with serve() as (url, _, _):
         yield url
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
 
 
 def test_ellipse_simulated_over_http_matches_in_process(server, tmp_path):

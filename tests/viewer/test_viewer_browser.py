@@ -10,14 +10,8 @@ written to out/viewer.png.
 from __future__ import annotations
 
 import json
-import os
-import socket
-import subprocess
-import sys
-import time
 from pathlib import Path
 
-import httpx
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
@@ -27,47 +21,17 @@ import planner
 from controller.animate import BALL_COLOUR, scene_from_plan
 from controller.arms import System
 from service.app import create_app
+from tests.live_server import serve
 
 ROOT = Path(__file__).resolve().parents[2]
-BIN = Path(sys.executable).parent
 BALL_RGB = [int(BALL_COLOUR[i:i + 2], 16) for i in (1, 3, 5)]
 pytestmark = pytest.mark.xdist_group("viewer")
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def server():
-    port = _free_port()
-    proc = subprocess.Popen(
-        [str(BIN / "rolling-contacts"), "serve", "--host", "127.0.0.1", "--port", str(port),
-         "--log-level", "warning"],
-        env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            if proc.poll() is not None:
-                pytest.fail(f"server exited: {proc.stdout.read().decode()[-2000:]}")
-            try:
-                if httpx.get(f"{url}/readyz", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline:
-                pytest.fail("server not ready after 60 s")
-            time.sleep(0.1)
+    with serve() as (url, _, _):
         yield url
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
 
 
 @pytest.fixture(scope="module")

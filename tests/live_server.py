@@ -1,0 +1,64 @@
+"""A real ``rolling-contacts serve`` (uvicorn) on a free loopback port, for any suite's tests.
+
+Shared by the service, controller (simulate over HTTP) and viewer (headless browser) tests.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import httpx
+
+BIN = Path(sys.executable).parent
+
+
+def free_port() -> int:
+    """A free TCP port on the loopback interface."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextmanager
+def serve(env: dict[str, str] | None = None, workers: int = 1, log_level: str = "warning"):
+    """``rolling-contacts serve`` on a free loopback port until it is ready.
+
+    Yields ``(url, proc, log_path)``; on exit sends SIGTERM and waits for the exit (bounded).
+    """
+    port = free_port()
+    log = Path(tempfile.mkstemp(prefix="rolling-contacts-serve-", suffix=".log")[1])
+    full_env = {**os.environ, **(env or {})}
+    with log.open("wb") as out:
+        proc = subprocess.Popen(
+            [str(BIN / "rolling-contacts"), "serve", "--host", "127.0.0.1", "--port", str(port),
+             "--workers", str(workers), "--log-level", log_level],
+            env=full_env, stdout=out, stderr=subprocess.STDOUT,
+        )
+    url = f"http://127.0.0.1:{port}"
+    try:
+        for _ in range(1200):  # bounded wait for start-up (not a timing assertion)
+            assert proc.poll() is None, f"server exited: {log.read_text()[-3000:]}"
+            try:
+                if httpx.get(f"{url}/readyz", timeout=5).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.1)
+        else:
+            raise AssertionError(f"server not ready: {log.read_text()[-3000:]}")
+        yield url, proc, log
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
