@@ -8,6 +8,13 @@ where it is not (daqp, HiGHS, quadprog through qpsolvers), a failed solve is
 followed by a phase-one problem on the same solver (minimise the total
 violation of the inequality rows, which is always feasible): a positive
 minimum certifies infeasibility, otherwise the status is ``failed``.
+
+Thin path: ``qpsolvers:daqp`` calls ``daqp.solve`` itself per sample, on rows
+``[G; A]`` stacked once for the whole batch (``sense`` 5 marks the equalities), the
+very call qpsolvers' daqp adapter makes, with the same settings table and
+statuses; it skips qpsolvers' per-call ``Problem`` checks and conversions, which
+cost 25x the solve (bench/bench_backends.py). The phase-one diagnosis of a failed
+sample still goes through qpsolvers.
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ import sys
 import time
 import warnings
 from collections.abc import Callable, Iterator, Mapping
+from ctypes import c_int
 from typing import Any
 
 import numpy as np
@@ -35,6 +43,9 @@ from planner.force_problem import ForceProblem
 from planner.force_solution import ForceSolution, status_array
 from planner.models import BackendOptions
 from planner.status import Status
+
+# Solvers called through their own API per sample (see the module docstring).
+THIN = {"daqp"}
 
 WARM = {"osqp", "proxqp", "piqp", "daqp", "scs", "highs"}
 
@@ -133,8 +144,11 @@ def native_status(solver: str, extras: dict[str, Any]) -> Status | None:
 class QpsolversBackend(Backend):
     """One solver through qpsolvers, one solve per sample."""
 
-    def __init__(self, solver: str) -> None:
+    def __init__(self, solver: str, thin: bool = True) -> None:
+        """``thin=False`` sends every solver through qpsolvers (the reference for THIN)."""
         import qpsolvers
+
+        self.thin = thin
 
         self._qp = qpsolvers
         self.solver_name = solver
@@ -184,6 +198,58 @@ class QpsolversBackend(Backend):
         tol = self.tol(options)
         table = SETTINGS.get(self.solver_name)
         settings = {} if table is None else table.build(tol, options, "qpsolvers")
+        if self.thin and self.solver_name in THIN:
+            return self._solve_daqp(problem, options, tol, settings)
+        return self._solve_generic(problem, options, tol, settings)
+
+    def _solve_daqp(self, problem: ForceProblem, options: BackendOptions, tol: float,
+                    settings: dict[str, Any]) -> ForceSolution:
+        """Every sample by ``daqp.solve`` directly: 1/2 |x|^2 + q.x, [G; A] x <= [h; b].
+
+        The rows of A are equalities (DAQP's ``sense`` 5, as qpsolvers' adapter sets
+        them); ``blower`` is DAQP's -1e30 for "none". A sample is found when the exit
+        flag is positive (qpsolvers' rule); its status is then the accuracy check of
+        :func:`~planner.backends.base.accuracy_status`, otherwise the phase-one verdict.
+        """
+        import daqp
+
+        t0 = time.perf_counter()
+        N, n, p, m = problem.size, problem.n, problem.G.shape[1], problem.A.shape[1]
+        H, q = np.eye(n), np.ascontiguousarray(linear_cost(problem), dtype=float)
+        rows = np.ascontiguousarray(np.concatenate([problem.G, problem.A], axis=1), dtype=float)
+        upper = np.ascontiguousarray(np.concatenate([problem.h, problem.b], axis=1), dtype=float)
+        lower = np.full(p + m, -1e30)
+        sense = np.zeros(p + m, dtype=c_int)
+        sense[p:] = 5
+        warm = options.warm_start and self.capabilities.warm_start
+        out = np.full((N, n), np.nan)
+        found = np.zeros(N, dtype=bool)
+        iters = np.zeros(N, dtype=int)
+        build = time.perf_counter() - t0
+        solve = 0.0
+        prev = None
+        for i in range(N):
+            t = time.perf_counter()
+            x, _, flag, info = daqp.solve(H, q[i], rows[i], upper[i], lower, sense,
+                                          primal_start=prev if warm else None, **settings)
+            solve += time.perf_counter() - t
+            iters[i] = info["iterations"]
+            if flag > 0 and np.all(np.isfinite(x)):
+                out[i] = x
+                found[i] = True
+                prev = x
+        status = np.empty(N, dtype=object)
+        status[found] = accuracy_status(problem, out, tol)[found]
+        for j in np.flatnonzero(~found).tolist():  # no native status from daqp: phase one
+            v = self._phase_one_violation(problem, j, settings)
+            status[j] = (Status.infeasible if (v is not None and v > 1e-7)
+                         else Status.failed).value
+        return ForceSolution(out, status_array(status), iters, build, solve, self.solver,
+                             self.version())
+
+    def _solve_generic(self, problem: ForceProblem, options: BackendOptions, tol: float,
+                       settings: dict[str, Any]) -> ForceSolution:
+        """Every sample through ``qpsolvers.solve_problem``."""
         N, n = problem.size, problem.n
         P, q = np.eye(n), linear_cost(problem)
         out = np.full((N, n), np.nan)
