@@ -28,6 +28,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.bare_plan
 	$(BIN)/python -m bench.bench_cold_start
 	$(BIN)/python -m bench.bench_planner
+	$(BIN)/python -m bench.bench_backends
 	$(BIN)/python -m bench.bench_simulate
 	$(BIN)/python -m bench.bench_service
 

@@ -14,7 +14,9 @@ is the loop of its own calls on data stacked beforehand:
 - OSQP: one ``osqp.OSQP().setup`` on the union sparsity pattern of ``[G; A]``, then
   ``update(q, l, u, Ax)`` and ``solve`` per sample, with the backend's settings.
 
-Both run side by side in one process; medians of ``--repeat`` (>= 5) runs.
+Both run side by side in one process; medians of ``--repeat`` (>= 5) runs. The rows
+``(qpsolvers)`` are the same backends with ``thin=False`` (every sample through
+``qpsolvers.solve_problem``, as before the thin paths), for the before/after ratio.
 
     python -m bench.bench_backends [--samples 2000] [--repeat 5]
 """
@@ -34,6 +36,7 @@ import numpy as np
 
 from planner.backends import get_backend
 from planner.backends.osqp_ import SETTINGS as OSQP_SETTINGS
+from planner.backends.qpsolvers_ import QpsolversBackend
 from planner.force_problem import ForceProblem
 from planner.models import BackendOptions, PlanRequest
 from planner.planning import prepare
@@ -92,15 +95,18 @@ def direct_osqp(problem: ForceProblem, options: BackendOptions) -> Callable[[], 
     mask = np.any(M != 0.0, axis=0)
     rows, cols = np.nonzero(mask.T)  # column-major: CSC order
     cols, rows = rows, cols
-    values = M[:, rows, cols]  # (N, nnz), CSC order
-    indptr = np.r_[0, np.cumsum(np.bincount(cols, minlength=n))]
+    # (N, nnz) in CSC order; C-contiguous rows: OSQP reads update(Ax=...) as raw memory
+    values = np.ascontiguousarray(M[:, rows, cols])
+    rows = rows.astype(np.int32)
+    indptr = np.r_[0, np.cumsum(np.bincount(cols, minlength=n))].astype(np.int32)
     l_all = np.concatenate([np.full((problem.size, p), -np.inf), problem.b], axis=1)
     u_all = np.concatenate([problem.h, problem.b], axis=1)
     settings = OSQP_SETTINGS.build(options.tolerance or 1e-9, options, "native")
 
     def run() -> np.ndarray:
         s = osqp.OSQP()
-        A0 = sp.csc_matrix((values[0], rows, indptr), shape=(p + m, n))
+        # a copy: OSQP scales the matrix it is given in place
+        A0 = sp.csc_matrix((values[0].copy(), rows, indptr), shape=(p + m, n))
         s.setup(P=sp.eye(n, format="csc"), q=np.zeros(n), A=A0, l=l_all[0], u=u_all[0],
                 **settings)
         out = np.empty((problem.size, n))
@@ -124,20 +130,23 @@ def main(argv: list[str] | None = None) -> int:
     pairs = [("qpsolvers:daqp", "daqp.solve", direct_daqp(problem)),
              ("qpsolvers:osqp", "OSQP setup once + update", direct_osqp(problem, options))]
     print(f"paper allocation, {N} samples, n = {problem.n}, medians of {args.repeat}")
-    print(f"{'backend':18s} {'us/sample':>10s} {'direct':>28s} {'us/sample':>10s} "
+    print(f"{'backend':30s} {'us/sample':>10s} {'direct':>28s} {'us/sample':>10s} "
           f"{'ratio':>7s}  goal")
-    for name, label, direct in pairs:
-        be = get_backend(name)
+    rows = [(name, get_backend(name), label, direct) for name, label, direct in pairs]
+    # before the thin paths: the same backends with every sample through qpsolvers
+    rows += [(f"{name} (qpsolvers)", QpsolversBackend(name.split(":")[1], thin=False), label,
+              direct) for name, label, direct in pairs]
+    for name, be, label, direct in rows:
         ref = direct()
         sol = be.solve(problem, options)
         gap = float(np.nanmax(np.abs(sol.x - ref)))
         t_be = _median_time(lambda be=be: be.solve(problem, options), args.repeat) / N * 1e6
         t_direct = _median_time(direct, args.repeat) / N * 1e6
         ratio = t_be / t_direct
-        print(f"{name:18s} {t_be:10.1f} {label:>28s} {t_direct:10.1f} {ratio:6.2f}x  "
+        print(f"{name:30s} {t_be:10.1f} {label:>28s} {t_direct:10.1f} {ratio:6.2f}x  "
               f"<= {GOAL:.0f}x {'met' if ratio <= GOAL else 'NOT met'}  (max |dx| {gap:.1e} N)")
         if name == "qpsolvers:daqp":
-            print(f"{'':18s} vs the Drake peer {DRAKE_US:.0f} us/sample: "
+            print(f"{'':30s} vs the Drake peer {DRAKE_US:.0f} us/sample: "
                   f"{t_be / DRAKE_US:.2f}x ({'met' if t_be < DRAKE_US else 'NOT met'})")
     return 0
 

@@ -13,8 +13,12 @@ Thin path: ``qpsolvers:daqp`` calls ``daqp.solve`` itself per sample, on rows
 ``[G; A]`` stacked once for the whole batch (``sense`` 5 marks the equalities), the
 very call qpsolvers' daqp adapter makes, with the same settings table and
 statuses; it skips qpsolvers' per-call ``Problem`` checks and conversions, which
-cost 25x the solve (bench/bench_backends.py). The phase-one diagnosis of a failed
-sample still goes through qpsolvers.
+cost 18-25x the solve (bench/bench_backends.py). The phase-one diagnosis of a failed
+sample still goes through qpsolvers. ``qpsolvers:osqp`` sets one OSQP workspace up
+for the batch and ``update``\ s q, l, u and the values of A per sample (one sparsity
+pattern, the union of the samples'), instead of a new workspace per sample. Both
+give what the generic path (``QpsolversBackend(solver, thin=False)``) gives, to
+1e-9 N (tests/planner/test_thin_backends.py).
 """
 
 from __future__ import annotations
@@ -45,7 +49,7 @@ from planner.models import BackendOptions
 from planner.status import Status
 
 # Solvers called through their own API per sample (see the module docstring).
-THIN = {"daqp"}
+THIN = {"daqp", "osqp"}
 
 WARM = {"osqp", "proxqp", "piqp", "daqp", "scs", "highs"}
 
@@ -198,8 +202,10 @@ class QpsolversBackend(Backend):
         tol = self.tol(options)
         table = SETTINGS.get(self.solver_name)
         settings = {} if table is None else table.build(tol, options, "qpsolvers")
-        if self.thin and self.solver_name in THIN:
+        if self.thin and self.solver_name == "daqp":
             return self._solve_daqp(problem, options, tol, settings)
+        if self.thin and self.solver_name == "osqp":
+            return self._solve_osqp(problem, options, tol, settings)
         return self._solve_generic(problem, options, tol, settings)
 
     def _solve_daqp(self, problem: ForceProblem, options: BackendOptions, tol: float,
@@ -244,6 +250,71 @@ class QpsolversBackend(Backend):
             v = self._phase_one_violation(problem, j, settings)
             status[j] = (Status.infeasible if (v is not None and v > 1e-7)
                          else Status.failed).value
+        return ForceSolution(out, status_array(status), iters, build, solve, self.solver,
+                             self.version())
+
+    def _solve_osqp(self, problem: ForceProblem, options: BackendOptions, tol: float,
+                    settings: dict[str, Any]) -> ForceSolution:
+        """One OSQP workspace for the batch: set up once, ``update`` q, l, u and A per sample.
+
+        The constraint matrix ``[G; A]`` (l = [-inf; b], u = [h; b], as qpsolvers' OSQP
+        adapter stacks it) is set up on the union of the samples' sparsity patterns, so
+        every sample is a value update (``Ax``) of one factorised structure. OSQP warm
+        starts each sample from the previous one's primal and dual iterates when
+        ``warm_start`` is on (after a sample without a solution, from the last solution
+        found and zero duals); with it off every sample starts from zero, as a fresh
+        workspace does. Statuses as the generic path: ``OSQP_SOLVED`` is checked for
+        accuracy, any other is mapped through :data:`planner.backends.osqp_.STATUS_MAP`.
+        """
+        import osqp
+        import scipy.sparse as sp
+
+        t0 = time.perf_counter()
+        N, n, p, m = problem.size, problem.n, problem.G.shape[1], problem.A.shape[1]
+        q = np.ascontiguousarray(linear_cost(problem), dtype=float)
+        M = np.concatenate([problem.G, problem.A], axis=1)
+        cols, rows = np.nonzero(np.any(M != 0.0, axis=0).T)  # CSC order: by column, then row
+        # C-contiguous: OSQP reads the arrays it is given as raw memory
+        values = np.ascontiguousarray(M[:, rows, cols], dtype=float)
+        indptr = np.r_[0, np.cumsum(np.bincount(cols, minlength=n))].astype(np.int32)
+        lower = np.ascontiguousarray(np.concatenate([np.full((N, p), -np.inf), problem.b], axis=1))
+        upper = np.ascontiguousarray(np.concatenate([problem.h, problem.b], axis=1), dtype=float)
+        warm = bool(options.warm_start and self.capabilities.warm_start)
+        work = osqp.OSQP()
+        work.setup(P=sp.eye(n, format="csc"), q=q[0].copy(),
+                   A=sp.csc_matrix((values[0].copy(), rows.astype(np.int32), indptr),
+                                   shape=(p + m, n)),
+                   l=lower[0].copy(), u=upper[0].copy(), verbose=False, warm_starting=warm,
+                   **settings)
+        out = np.full((N, n), np.nan)
+        found = np.zeros(N, dtype=bool)
+        iters = np.zeros(N, dtype=int)
+        status = np.empty(N, dtype=object)
+        build = time.perf_counter() - t0
+        solve = 0.0
+        prev, restart = None, False
+        solved = osqp.SolverStatus.OSQP_SOLVED
+        for i in range(N):
+            t = time.perf_counter()
+            work.update(q=q[i], l=lower[i], u=upper[i], Ax=values[i])
+            if restart:  # the last iterates led nowhere: from the last solution found
+                work.warm_start(x=np.zeros(n) if prev is None else prev, y=np.zeros(p + m))
+                restart = False
+            res = work.solve(raise_error=False)
+            solve += time.perf_counter() - t
+            iters[i] = res.info.iter
+            x = res.x
+            finite = x is not None and bool(np.all(np.isfinite(x)))
+            if res.info.status_val == solved and finite:
+                out[i] = x
+                found[i] = True
+                prev = out[i]
+                continue
+            restart = warm
+            status[i] = osqp_.status_of(res.info).value
+            if status[i] == Status.inaccurate.value and finite:
+                out[i] = x  # an inaccurate answer is kept, and said to be inaccurate
+        status[found] = accuracy_status(problem, out, tol)[found]
         return ForceSolution(out, status_array(status), iters, build, solve, self.solver,
                              self.version())
 

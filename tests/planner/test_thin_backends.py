@@ -1,6 +1,7 @@
 """The thin per-sample paths give what the generic qpsolvers path gives, sample by sample.
 
-``qpsolvers:daqp`` calls ``daqp.solve`` itself (planner/backends/qpsolvers_.py, THIN);
+``qpsolvers:daqp`` calls ``daqp.solve`` itself and ``qpsolvers:osqp`` keeps one OSQP
+workspace updated per sample (planner/backends/qpsolvers_.py, THIN);
 the reference is the same backend with ``thin=False``, every sample through
 ``qpsolvers.solve_problem``. Same x to 1e-9 N, same statuses, on the paper's
 allocation and on the seeded feasible and infeasible problems of
