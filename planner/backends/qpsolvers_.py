@@ -15,7 +15,7 @@ very call qpsolvers' daqp adapter makes, with the same settings table and
 statuses; it skips qpsolvers' per-call ``Problem`` checks and conversions, which
 cost 18-25x the solve (bench/bench_backends.py). The phase-one diagnosis of a failed
 sample still goes through qpsolvers. ``qpsolvers:osqp`` sets one OSQP workspace up
-for the batch and ``update``\ s q, l, u and the values of A per sample (one sparsity
+for the batch and updates q, l, u and the values of A per sample (one sparsity
 pattern, the union of the samples'), instead of a new workspace per sample. Both
 give what the generic path (``QpsolversBackend(solver, thin=False)``) gives, to
 1e-9 N (tests/planner/test_thin_backends.py).
