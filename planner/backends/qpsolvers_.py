@@ -204,7 +204,7 @@ class QpsolversBackend(Backend):
         settings = {} if table is None else table.build(tol, options, "qpsolvers")
         if self.thin and self.solver_name == "daqp":
             return self._solve_daqp(problem, options, tol, settings)
-        if self.thin and self.solver_name == "osqp":
+        if self.thin and self.solver_name == "osqp" and problem.size:
             return self._solve_osqp(problem, options, tol, settings)
         return self._solve_generic(problem, options, tol, settings)
 

@@ -51,3 +51,10 @@ def test_thin_path_matches_qpsolvers_on_feasible_and_infeasible_problems(solver)
     # both kinds were met, and the infeasible ones were diagnosed, not just "failed"
     assert (True, Status.optimal.value) in verdicts
     assert (False, Status.infeasible.value) in verdicts
+
+
+@pytest.mark.parametrize("solver", sorted(THIN))
+def test_thin_path_takes_an_empty_batch(short_request, solver):
+    problem = prepare(PlanRequest.model_validate(short_request)).problem.subset(slice(0, 0))
+    sol = QpsolversBackend(solver).solve(problem)
+    assert sol.x.shape == (0, problem.n) and sol.status.shape == (0,)
