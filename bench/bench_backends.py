@@ -14,7 +14,8 @@ is the loop of its own calls on data stacked beforehand:
 - OSQP: one ``osqp.OSQP().setup`` on the union sparsity pattern of ``[G; A]``, then
   ``update(q, l, u, Ax)`` and ``solve`` per sample, with the backend's settings.
 
-Both run side by side in one process; medians of ``--repeat`` (>= 5) runs. The rows
+Both run side by side in one process, in alternation; medians of ``--repeat`` (>= 5)
+rounds, the ratio being the median of the rounds' ratios. The rows
 ``(qpsolvers)`` are the same backends with ``thin=False`` (every sample through
 ``qpsolvers.solve_problem``, as before the thin paths), for the before/after ratio.
 
@@ -46,20 +47,30 @@ GOAL = 3.0
 DRAKE_US = 39.0
 
 
-def _median_time(fn: Callable[[], object], repeat: int) -> float:
-    """Median wall time [s] of ``repeat`` calls after one warm-up, garbage collector paused."""
-    fn()
+def _paired_medians(a: Callable[[], object], b: Callable[[], object], repeat: int
+                    ) -> tuple[float, float, float]:
+    """Medians of a's and b's wall times [s] and of their ratio, timed in alternation.
+
+    One warm-up each, then ``repeat`` rounds of a then b, garbage collector paused: the
+    load of the shared machine falls on both alike, and the ratio is taken round by round.
+    """
+    a()
+    b()
     gc.collect()
     gc.disable()
     try:
-        times = []
+        ta, tb = [], []
         for _ in range(repeat):
             t = time.perf_counter()
-            fn()
-            times.append(time.perf_counter() - t)
+            a()
+            ta.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            b()
+            tb.append(time.perf_counter() - t)
     finally:
         gc.enable()
-    return statistics.median(times)
+    return (statistics.median(ta), statistics.median(tb),
+            statistics.median(x / y for x, y in zip(ta, tb, strict=True)))
 
 
 def direct_daqp(problem: ForceProblem) -> Callable[[], np.ndarray]:
@@ -140,9 +151,9 @@ def main(argv: list[str] | None = None) -> int:
         ref = direct()
         sol = be.solve(problem, options)
         gap = float(np.nanmax(np.abs(sol.x - ref)))
-        t_be = _median_time(lambda be=be: be.solve(problem, options), args.repeat) / N * 1e6
-        t_direct = _median_time(direct, args.repeat) / N * 1e6
-        ratio = t_be / t_direct
+        t_be, t_direct, ratio = _paired_medians(lambda be=be: be.solve(problem, options),
+                                                direct, args.repeat)
+        t_be, t_direct = t_be / N * 1e6, t_direct / N * 1e6
         print(f"{name:30s} {t_be:10.1f} {label:>28s} {t_direct:10.1f} {ratio:6.2f}x  "
               f"<= {GOAL:.0f}x {'met' if ratio <= GOAL else 'NOT met'}  (max |dx| {gap:.1e} N)")
         if name == "qpsolvers:daqp":

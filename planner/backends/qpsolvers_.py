@@ -231,19 +231,18 @@ class QpsolversBackend(Backend):
         out = np.full((N, n), np.nan)
         found = np.zeros(N, dtype=bool)
         iters = np.zeros(N, dtype=int)
-        build = time.perf_counter() - t0
-        solve = 0.0
+        t1 = time.perf_counter()
+        build = t1 - t0
         prev = None
         for i in range(N):
-            t = time.perf_counter()
             x, _, flag, info = daqp.solve(H, q[i], rows[i], upper[i], lower, sense,
                                           primal_start=prev if warm else None, **settings)
-            solve += time.perf_counter() - t
             iters[i] = info["iterations"]
-            if flag > 0 and np.all(np.isfinite(x)):
+            if flag > 0 and np.isfinite(x).all():
                 out[i] = x
                 found[i] = True
                 prev = x
+        solve = time.perf_counter() - t1  # the loop's: the solves and their bookkeeping
         status = np.empty(N, dtype=object)
         status[found] = accuracy_status(problem, out, tol)[found]
         for j in np.flatnonzero(~found).tolist():  # no native status from daqp: phase one
