@@ -231,18 +231,19 @@ class QpsolversBackend(Backend):
         out = np.full((N, n), np.nan)
         found = np.zeros(N, dtype=bool)
         iters = np.zeros(N, dtype=int)
-        t1 = time.perf_counter()
-        build = t1 - t0
+        build = time.perf_counter() - t0
+        solve = 0.0
         prev = None
         for i in range(N):
+            t = time.perf_counter()
             x, _, flag, info = daqp.solve(H, q[i], rows[i], upper[i], lower, sense,
                                           primal_start=prev if warm else None, **settings)
+            solve += time.perf_counter() - t
             iters[i] = info["iterations"]
             if flag > 0 and np.isfinite(x).all():
                 out[i] = x
                 found[i] = True
                 prev = x
-        solve = time.perf_counter() - t1  # the loop's: the solves and their bookkeeping
         status = np.empty(N, dtype=object)
         status[found] = accuracy_status(problem, out, tol)[found]
         for j in np.flatnonzero(~found).tolist():  # no native status from daqp: phase one
@@ -295,12 +296,14 @@ class QpsolversBackend(Backend):
         solved = osqp.SolverStatus.OSQP_SOLVED
         for i in range(N):
             t = time.perf_counter()
-            work.update(q=q[i], l=lower[i], u=upper[i], Ax=values[i])
+            work.update(q=q[i], l=lower[i], u=upper[i], Ax=values[i])  # build: the update
             if restart:  # the last iterates led nowhere: from the last solution found
                 work.warm_start(x=np.zeros(n) if prev is None else prev, y=np.zeros(p + m))
                 restart = False
+            t1 = time.perf_counter()
             res = work.solve(raise_error=False)
-            solve += time.perf_counter() - t
+            solve += time.perf_counter() - t1
+            build += t1 - t
             iters[i] = res.info.iter
             x = res.x
             finite = x is not None and bool(np.all(np.isfinite(x)))
