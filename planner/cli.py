@@ -100,11 +100,13 @@ TIMING_NOTES = """\
 times: wall clock per backend; total = build + solve + other.
   shared   the contact plan and the ForceProblem, built once before any backend (no row has it)
   build    closed-form: the shape check only (nothing to build); cvxpy: the parameterised
-           problem and its first solve (canonicalisation); qpsolvers: per sample, what qpsolvers
-           reports as build time (conversion to the solver's form, its setup); batched: the
-           sparse block problem and the solver's setup
+           problem and its first solve (canonicalisation); qpsolvers:daqp: stacking the rows
+           once; qpsolvers:osqp: the one workspace's setup plus each sample's update; other
+           qpsolvers: per sample, what qpsolvers reports as build time (conversion, setup);
+           batched: the sparse block problem and the solver's setup
   solve    time inside the solver calls (cvxpy: each prob.solve after the first, parameter
-           update included; qpsolvers: the solver's own solve time as qpsolvers reports it)
+           update included; qpsolvers:daqp, osqp: the solver calls only; other qpsolvers: the
+           solver's own solve time as qpsolvers reports it)
   other    the rest of the backend's wall time: the per-sample Python loop, status and
            accuracy checks, infeasibility certificates (phase one)"""
 
