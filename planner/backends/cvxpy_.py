@@ -107,17 +107,21 @@ class CvxpyBackend(Backend):
         iters = np.zeros(N, dtype=int)
         solve = 0.0
         for i in range(N):
-            A.value, b.value = problem.A[i], problem.b[i]
+            # ECOS solves in units of the load, x = s y (ecos_.load_scale); the others s = 1.
+            s_i = (ecos_.load_scale(problem.b[i], problem.h[i]) if self.solver_name == "ECOS"
+                   else 1.0)
+            A.value, b.value = problem.A[i], problem.b[i] / s_i
             if G is not None:
-                G.value, h.value = problem.G[i], problem.h[i]
+                G.value, h.value = problem.G[i], problem.h[i] / s_i
             for k in range(len(Cs)):
                 Cs[k].value, cs[k].value = problem.C[i, k], problem.c[i, k]
             if q is not None and problem.q is not None:
-                q.value = problem.q[i]
+                q.value = problem.q[i] / s_i
             t = time.perf_counter()
             try:
                 prob.solve(solver=self.solver_name, warm_start=options.warm_start and
-                           self.capabilities.warm_start, **settings)
+                           self.capabilities.warm_start,
+                           **(ecos_.scaled_settings(settings, s_i) if s_i != 1.0 else settings))
                 st = lookup_status(STATUS_MAP, prob.status, self.name)
             except cp.SolverError:  # cvxpy's "solver_error" status, raised
                 st = STATUS_MAP["solver_error"]
@@ -129,7 +133,7 @@ class CvxpyBackend(Backend):
             stats = prob.solver_stats
             iters[i] = int(stats.num_iters or 0) if stats is not None else 0
             if st in (Status.optimal, Status.inaccurate) and x.value is not None:
-                out[i] = x.value
+                out[i] = x.value * s_i
                 if st is Status.optimal:
                     st = Status(accuracy_status(problem.sample(i), out[i:i + 1], self.tol(options))[0])
             status.append(st)

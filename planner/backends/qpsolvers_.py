@@ -3,8 +3,9 @@
 Statuses: qpsolvers says only whether a solution was found. Where the solver's
 native status is in ``Solution.extras`` it is mapped through that solver's own
 table (:data:`STATUS_MAP`: Clarabel's, OSQP's, SCS's and ECOS's from their
-modules, proxqp's and PIQP's here);
-where it is not (daqp, HiGHS, quadprog through qpsolvers), a failed solve is
+modules, proxqp's, PIQP's and HiGHS's here; ProxQP and HiGHS are driven through
+their own Python APIs, :func:`_proxqp_solve` and :func:`_highs_solve`);
+where it is not (daqp, quadprog through qpsolvers), a failed solve is
 followed by a phase-one problem on the same solver (minimise the total
 violation of the inequality rows, which is always feasible): a positive
 minimum certifies infeasibility, otherwise the status is ``failed``.
@@ -42,7 +43,7 @@ WARM = {"osqp", "proxqp", "piqp", "daqp", "scs", "highs"}
 # so t reaches 1e6 for kilonewton loads; ECOS then stopped with numerical_error or
 # infeasible_inaccurate on 17 of 100 feasible problems of bench/bench_agreement.py with
 # loads of 0.8-2 kN. It solves in units of the load instead: x = s y with
-# s = max(1, |b|, |h|), so b, h and the linear cost are divided by s (the same argmin).
+# s = max(1, |b|, |h|) (ecos_.load_scale; its tolerances divided by s, ecos_.scaled_settings).
 LOAD_SCALED = {"ecos"}
 
 # proxsuite's documented ``proxqp.QPSolverOutput`` members, by name.
@@ -67,8 +68,33 @@ PIQP_STATUS_MAP: dict[str, Status] = {
     "PIQP_INVALID_SETTINGS": Status.failed,
 }
 
-# Each solver's native status table, as qpsolvers hands the status over; daqp, HiGHS and
-# quadprog hand over none (see the module docstring).
+# HiGHS's documented ``highspy.HighsModelStatus`` members, by name.
+HIGHS_STATUS_MAP: dict[str, Status] = {
+    "kOptimal": Status.optimal,
+    "kInfeasible": Status.infeasible,
+    # 1/2 |x|^2 is bounded below, so "infeasible or unbounded" can only be infeasible.
+    "kUnboundedOrInfeasible": Status.infeasible_inaccurate,
+    "kUnbounded": Status.failed,
+    "kTimeLimit": Status.time_limit,
+    "kIterationLimit": Status.max_iterations,
+    "kSolveError": Status.numerical_error,
+    "kNotset": Status.failed,
+    "kLoadError": Status.failed,
+    "kModelError": Status.failed,
+    "kPresolveError": Status.failed,
+    "kPostsolveError": Status.failed,
+    "kModelEmpty": Status.failed,
+    "kObjectiveBound": Status.failed,
+    "kObjectiveTarget": Status.failed,
+    "kUnknown": Status.failed,
+    "kSolutionLimit": Status.failed,
+    "kInterrupt": Status.failed,
+    "kMemoryLimit": Status.failed,
+    "kHighsInterrupt": Status.failed,
+}
+
+# Each solver's native status table, as qpsolvers hands the status over (HiGHS's as
+# _highs_solve hands it over); daqp and quadprog hand over none (see the module docstring).
 STATUS_MAP: dict[str, Mapping[Any, Status]] = {
     "clarabel": clarabel_.STATUS_MAP,
     "osqp": osqp_.STATUS_MAP,
@@ -76,6 +102,7 @@ STATUS_MAP: dict[str, Mapping[Any, Status]] = {
     "ecos": ecos_.STATUS_MAP,
     "proxqp": PROXQP_STATUS_MAP,
     "piqp": PIQP_STATUS_MAP,
+    "highs": HIGHS_STATUS_MAP,
 }
 
 
@@ -91,6 +118,7 @@ _NATIVE: dict[str, Callable[[dict[str, Any]], Any]] = {
     "ecos": lambda e: int(e["exitFlag"]),
     "proxqp": lambda e: _enum_name(e["info"].status),
     "piqp": lambda e: _enum_name(e["info"].status),
+    "highs": lambda e: _enum_name(e["model_status"]),
 }
 
 
@@ -115,9 +143,14 @@ SETTINGS: dict[str, SolverSettings] = {
                              fixed={"eps_rel": 0.0, "eps_primal_inf": 1e-6},
                              max_iterations=("max_iter", 10000)),
     "piqp": SolverSettings(tolerance=("eps_abs", "eps_rel"), max_iterations=("max_iter", 250)),
+    # HiGHS options (its documentation's option list): a time limit [s] and a QP iteration
+    # limit are always passed, so no solve can hang (its QP solver cycled for 958000
+    # iterations in 3 s on a 25-variable phase-one problem); our time_limit_s replaces it.
     "highs": SolverSettings(
         tolerance=("primal_feasibility_tolerance", "dual_feasibility_tolerance"),
-        tolerance_floor=1e-10, time_limit="time_limit", fixed={"output_flag": False},
+        tolerance_floor=1e-10, time_limit="time_limit",
+        max_iterations=("qp_iteration_limit", 10000),
+        fixed={"output_flag": False, "time_limit": 10.0},
     ),
 }
 
@@ -161,6 +194,8 @@ class QpsolversBackend(Backend):
             return _proxqp_solve(prob, init, settings)
         with warnings.catch_warnings(), _quiet_first_highs(self.solver_name):
             warnings.simplefilter("ignore")
+            if self.solver_name == "highs":
+                return _highs_solve(prob, settings)
             return self._qp.solve_problem(prob, solver=self.solver_name, initvals=init, **settings)
 
     def _phase_one_violation(self, problem: ForceProblem, i: int, settings: dict[str, Any]
@@ -194,14 +229,13 @@ class QpsolversBackend(Backend):
         for i in range(N):
             t = time.perf_counter()
             # Solved in units of the load for the solvers in LOAD_SCALED: x = s y.
-            s_i = (max(1.0, np.abs(problem.b[i]).max(initial=0.0),
-                       np.abs(problem.h[i]).max(initial=0.0))
+            s_i = (ecos_.load_scale(problem.b[i], problem.h[i])
                    if self.solver_name in LOAD_SCALED else 1.0)
             sol = self._one(P, q[i] / s_i, problem.G[i], problem.h[i] / s_i, problem.A[i],
                             problem.b[i] / s_i,
                             prev / s_i if (prev is not None and options.warm_start
                                            and self.capabilities.warm_start) else None,
-                            settings)
+                            ecos_.scaled_settings(settings, s_i) if s_i != 1.0 else settings)
             if s_i != 1.0 and sol.x is not None:
                 sol.x = np.asarray(sol.x) * s_i
             elapsed = time.perf_counter() - t
@@ -261,6 +295,56 @@ def _proxqp_solve(prob: Any, init: np.ndarray | None, settings: dict[str, Any]) 
     sol.extras = {"info": qp.results.info}
     sol.found = qp.results.info.status == proxqp.QPSolverOutput.PROXQP_SOLVED
     sol.x = np.array(qp.results.x)
+    sol.build_time, sol.solve_time = t1 - t0, t2 - t1
+    return sol
+
+
+def _highs_solve(prob: Any, settings: dict[str, Any]) -> Any:
+    """Solve a ``qpsolvers.Problem`` with highspy, keeping HiGHS's model status.
+
+    qpsolvers' HiGHS adapter drops the model status (a failed solve is only "not
+    found"), and the phase-one problem that stood in for it made HiGHS's QP solver
+    cycle until stopped. This builds the same model (rows G x <= h and A x = b, the
+    lower triangle of P as Hessian) and returns a ``qpsolvers.Solution`` with
+    ``extras["model_status"]`` (a ``highspy.HighsModelStatus``) and the QP iterations.
+    """
+    import highspy
+    import qpsolvers
+    import scipy.sparse as spa
+
+    inf = highspy.kHighsInf
+    n = prob.P.shape[0]
+    rows = [m for m in (prob.G, prob.A) if m is not None]
+    lower = ([np.full(prob.G.shape[0], -inf)] if prob.G is not None else []) + (
+        [prob.b] if prob.A is not None else [])
+    upper = ([prob.h] if prob.G is not None else []) + ([prob.b] if prob.A is not None else [])
+    M = spa.csc_matrix(np.vstack(rows)) if rows else spa.csc_matrix((0, n))
+    model = highspy.HighsModel()
+    lp = model.lp_
+    lp.num_col_, lp.num_row_ = n, M.shape[0]
+    lp.col_cost_ = np.asarray(prob.q, dtype=float)
+    lp.col_lower_, lp.col_upper_ = np.full(n, -inf), np.full(n, inf)
+    lp.row_lower_ = np.concatenate(lower) if lower else np.zeros(0)
+    lp.row_upper_ = np.concatenate(upper) if upper else np.zeros(0)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = M.indptr, M.indices, M.data
+    lp.a_matrix_.num_row_, lp.a_matrix_.num_col_ = M.shape
+    H = spa.tril(spa.csc_matrix(prob.P), format="csc")
+    model.hessian_.dim_ = n
+    model.hessian_.start_, model.hessian_.index_, model.hessian_.value_ = H.indptr, H.indices, H.data
+    h = highspy.Highs()
+    for key, value in settings.items():
+        h.setOptionValue(key, value)
+    t0 = time.perf_counter()
+    h.passModel(model)
+    t1 = time.perf_counter()
+    h.run()
+    t2 = time.perf_counter()
+    status = h.getModelStatus()
+    sol = qpsolvers.Solution(prob)
+    sol.found = status == highspy.HighsModelStatus.kOptimal
+    sol.x = np.array(h.getSolution().col_value)
+    sol.extras = {"model_status": status, "iterations": max(0, h.getInfo().qp_iteration_count)}
     sol.build_time, sol.solve_time = t1 - t0, t2 - t1
     return sol
 

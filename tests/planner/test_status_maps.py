@@ -14,6 +14,7 @@ import warnings
 import clarabel
 import cvxpy.settings as cps
 import ecos
+import highspy
 import numpy as np
 import osqp
 import piqp
@@ -59,6 +60,7 @@ NATIVE = {
     "scs": (scs_.STATUS_MAP, [n for n in dir(scs) if n.isupper() and isinstance(getattr(scs, n), int)]),
     "ecos": (ecos_.STATUS_MAP, [0, 1, 2, 10, 11, 12, -1, -2, -3, -4, -7]),  # include/ecos.h
     "cvxpy": (cvxpy_.STATUS_MAP, cps.SOLUTION_PRESENT + cps.INF_OR_UNB + cps.ERROR),
+    "highs": (qpsolvers_.HIGHS_STATUS_MAP, _members(highspy.HighsModelStatus)),
 }
 
 
@@ -189,7 +191,7 @@ def test_settings_follow_the_options():
     s = clarabel_.SETTINGS.build(1e-7, opts, "native")
     assert s["tol_gap_abs"] == s["tol_gap_rel"] == s["tol_feas"] == 1e-7
     assert s["max_iter"] == 17 and s["time_limit"] == 2.5 and s["verbose"] is False
-    assert ecos_.SETTINGS.build(1e-12, BackendOptions(), "qpsolvers")["abstol"] == 1e-8  # floor
+    assert ecos_.SETTINGS.build(1e-14, BackendOptions(), "qpsolvers")["abstol"] == ecos_.FLOOR
     assert scs_.SETTINGS.build(1e-9, opts, "qpsolvers")["time_limit_secs"] == 2.5
 
 
