@@ -39,6 +39,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.bench_simulate
 	$(BIN)/python -m bench.bench_service
 	$(BIN)/python -m bench.bench_encoding
+	$(BIN)/python -m bench.bench_agreement --seed 1
 
 openapi: $(STAMP)
 	$(BIN)/python -m service.openapi_dump openapi/openapi.json

@@ -12,10 +12,10 @@ from planner.objectives import UnboundedMargin, UnsupportedObjective, friction_m
 MU = 0.8
 FMAX = 20.0  # [N] the squeeze bound of the spatial grasps
 CONIC = ["cvxpy:CLARABEL", "cvxpy:ECOS", "cvxpy:SCS"]
-# ECOS's tolerances stop at 1e-8 (planner.backends.ecos_): on the thin sets next to the
-# largest margin it meets balance to ~1e-9..1e-6 and lands up to ~1e-5 rad short.
-BALANCE_TOL = {"cvxpy:CLARABEL": 1e-9, "cvxpy:SCS": 1e-9, "cvxpy:ECOS": 1e-6}
-MARGIN_AGREE = {"cvxpy:CLARABEL": 0.0, "cvxpy:SCS": 1e-6, "cvxpy:ECOS": 3e-5}
+# Issue 10: balance below 1e-9 N on all three (ECOS solves in load units with its tolerance
+# floor at 1e-10, planner.backends.ecos_), margins cross-checked against Clarabel's.
+BALANCE_TOL = {"cvxpy:CLARABEL": 1e-9, "cvxpy:SCS": 1e-9, "cvxpy:ECOS": 1e-9}
+MARGIN_AGREE = {"cvxpy:CLARABEL": 0.0, "cvxpy:SCS": 1e-6, "cvxpy:ECOS": 1e-6}
 
 
 def grasp(seed: int, l: int):
