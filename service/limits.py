@@ -118,10 +118,13 @@ def admit_comparison(req: ComparisonRequest, settings: Settings,
             f"{settings.max_comparison_backends} (ROLLING_CONTACTS_MAX_COMPARISON_BACKENDS)",
             "backends",
         )
-    check_backend(req.reference, installed, "reference")
+    reference = req.reference
+    assert reference is not None  # ComparisonRequest._one fills the default reference
+    check_backend(reference, installed, "reference")
     for k, name in enumerate(req.backends or []):
         check_backend(name, installed, f"backends.{k}")
-    run = names if req.reference in names else [*names, req.reference]
+    run = names if reference in names else [*names, reference]
+    cost: float
     if req.plan is not None:
         n = check_samples(req.plan, settings, "plan.trajectory")
         check_cost(n, run, settings, "plan.trajectory" if req.backends else "backends")

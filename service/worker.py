@@ -25,14 +25,15 @@ import resource
 import signal
 import sys
 import traceback
+from collections.abc import Callable
+from functools import partial
 from multiprocessing.connection import Connection
 from typing import Any
 
 import planner
 from planner.backends import available_backends, get_backend
-from planner.encoding import encode_arrow, encode_npz
+from planner.encoding import encode_plan
 from planner.errors import PlannerError
-from planner.models import dump_plan_json
 from service.errors import planner_error_fields
 
 _PR_SET_PDEATHSIG = 1
@@ -50,16 +51,9 @@ def describe_backends() -> list[dict[str, Any]]:
     return out
 
 
-def _plan(request: Any) -> bytes:
-    return dump_plan_json(planner.plan(request))
-
-
-def _plan_npz(request: Any) -> bytes:
-    return encode_npz(planner.plan(request))
-
-
-def _plan_arrow(request: Any) -> bytes:
-    return encode_arrow(planner.plan(request))
+def _plan(fmt: str, request: Any) -> bytes:
+    """Plan and encode in this process: JSON, npz or Arrow (planner.encoding)."""
+    return encode_plan(planner.plan(request), fmt)
 
 
 def _allocate(request: Any) -> bytes:
@@ -70,8 +64,8 @@ def _compare(request: Any) -> bytes:
     return planner.compare(request).model_dump_json().encode()
 
 
-JOBS = {"plan": _plan, "plan:npz": _plan_npz, "plan:arrow": _plan_arrow,
-        "allocate": _allocate, "compare": _compare}
+JOBS: dict[str, Callable[[Any], bytes]] = {"plan": partial(_plan, "json"), "plan:npz": partial(_plan, "npz"),
+        "plan:arrow": partial(_plan, "arrow"), "allocate": _allocate, "compare": _compare}
 
 
 def _die_with_parent() -> None:
