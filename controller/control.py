@@ -22,11 +22,37 @@ exact forward-mode AD). A singular or ill-conditioned ``Phi`` raises
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 
+import casadi as ca
 import numpy as np
 
 from controller.errors import ControllerError, DecouplingError  # noqa: F401 (re-exported)
 from controller.task_space import TaskSpaceModel
+
+
+def _no_phi(v):
+    v = v.copy()
+    v[3:] = 0.0
+    return v
+
+
+def _wrap(e):
+    e = e.copy()
+    e[2:] = (e[2:] + np.pi) % (2 * np.pi) - np.pi
+    return e
+
+
+def _ca_wrap(e):
+    m = ca.fmod(e[2:] + np.pi, 2 * np.pi)  # numpy's % (floor) from C's fmod (trunc)
+    return ca.vertcat(e[0:2], ca.if_else(m < 0, m + 2 * np.pi, m) - np.pi)
+
+
+#: The operations :meth:`NonlinearController.law` needs, on numpy arrays and on CasADi SX.
+NUMPY = SimpleNamespace(no_phi=_no_phi, wrap=_wrap, solve=np.linalg.solve,
+                        cat=lambda a, b: np.r_[a, b])
+CASADI = SimpleNamespace(no_phi=lambda v: ca.vertcat(v[0:3], ca.DM.zeros(2)), wrap=_ca_wrap,
+                         solve=ca.solve, cat=ca.vertcat)
 
 
 def poles_to_gains(pole: float = -10.0) -> tuple[float, float, float]:
@@ -105,19 +131,35 @@ class NonlinearController:
                  t: float | None = None, dt: float = 0.0) -> ControlOutput:
         """u = tau_dot of Eqs. (24)-(25) with the pole-placing outer loop."""
         Phi, L, z3, y2m, F1, F2, e12, cond = self.decoupling(zeta, zeta_dot, tau, t)
-        zd, zdd, zddd = ref.zeta_d_dot.copy(), ref.zeta_d_ddot.copy(), ref.zeta_d_dddot.copy()
-        if not self.feedforward_phi:
-            zd[3:], zdd[3:], zddd[3:] = 0.0, 0.0, 0.0
-        e0 = ref.zeta_d - zeta
-        e0[2:] = (e0[2:] + np.pi) % (2 * np.pi) - np.pi  # angles
-        v1 = zddd + self.k2 * (zdd - z3) + self.k1 * (zd - zeta_dot) + self.k0 * e0  # Eq. (27)
-        if self.ki:
-            v1 = v1 + self.ki * self.integral
-            self.integral = self.integral + dt * e0
         y2 = y2m if y2_measured is None else y2_measured
-        v2 = ref.y2_d_dot + self.kf * (ref.y2_d - y2)  # Eq. (27), force chain
-        u = np.linalg.solve(Phi, np.r_[v1, v2] - L)  # Eqs. (24)-(25)
+        u, self.integral = self.law(Phi, L, z3, zeta, zeta_dot, ref, y2, self.integral, dt)
         return ControlOutput(u, z3, y2, y2m, F1, F2, e12, cond)
+
+    def gains(self) -> np.ndarray:
+        """(k0, k1, k2, ki, kf) of the outer loop [1/s^3, 1/s^2, 1/s, 1/s^4, 1/s]."""
+        return np.array([self.k0, self.k1, self.k2, self.ki, self.kf])
+
+    def law(self, Phi, L, z3, zeta, zeta_dot, ref: Reference, y2, integral, dt, xp=None,
+            gains=None):
+        """The outer loop of Eq. (27) and the feedback of Eqs. (24)-(25).
+
+        Returns u = tau_dot [N m/s] and the next integral of the position error. ``xp``:
+        :data:`NUMPY` (default) or :data:`CASADI`, so the compiled loop
+        (:mod:`controller.compiled_step`) is this law on symbols; ``gains``: (k0, k1, k2,
+        ki, kf), default this controller's.
+        """
+        xp = NUMPY if xp is None else xp
+        k0, k1, k2, ki, kf = self.gains() if gains is None else gains
+        zd, zdd, zddd = ref.zeta_d_dot, ref.zeta_d_ddot, ref.zeta_d_dddot
+        if not self.feedforward_phi:
+            zd, zdd, zddd = xp.no_phi(zd), xp.no_phi(zdd), xp.no_phi(zddd)
+        e0 = xp.wrap(ref.zeta_d - zeta)  # angles wrapped to [-pi, pi)
+        v1 = zddd + k2 * (zdd - z3) + k1 * (zd - zeta_dot) + k0 * e0  # Eq. (27)
+        if self.ki:
+            v1 = v1 + ki * integral
+            integral = integral + dt * e0
+        v2 = ref.y2_d_dot + kf * (ref.y2_d - y2)  # Eq. (27), force chain
+        return xp.solve(Phi, xp.cat(v1, v2) - L), integral  # Eqs. (24)-(25)
 
     def holding_torque(self, zeta, y2_target: float, zeta_dot=None,
                        zeta_ddot=None) -> np.ndarray:

@@ -130,11 +130,19 @@ class PaperController:
         r = Reference(ref.zeta, ref.zeta_dot, ref.zeta_ddot, ref.zeta_dddot, y2_d, y2_d_dot)
         out = self.ctrl(obs.zeta, obs.zeta_dot, self.tau, r, y2_measured=obs.y2_measured,
                         t=obs.t, dt=obs.dt)
-        applied = self.tau + 0.5 * obs.dt * out.u if self.torque_hold == "midpoint" \
-            else self.tau.copy()
+        applied, tau_next = self.torques(self.tau, out.u, obs.dt)
         self.log = {"y2_d": y2_d, "y2_meas": out.y2, "condition": out.condition}
-        self.tau = self.tau + obs.dt * out.u  # Eq. (21): the torque integrator
+        self.tau = tau_next
         return applied
+
+    def torques(self, tau, u, dt: float):
+        """(torque held over the period, next torque state) [N m] from u = tau_dot [N m/s].
+
+        Eq. (21), tau' = u, integrated over the period dt [s]; numpy or CasADi SX.
+        """
+        applied = tau + 0.5 * dt * u if self.torque_hold == "midpoint" else \
+            (tau.copy() if isinstance(tau, np.ndarray) else tau)
+        return applied, tau + dt * u  # Eq. (21): the torque integrator
 
 
 def refuse(plan) -> None:
@@ -303,16 +311,26 @@ LOG_KEYS = ("t", "q", "qd", "qdd", "tau", "tau_applied", "f1", "f2", "normal", "
             "zeta_d", "condition", "wrench")
 
 
-def run(sc: Scenario, plan_source=None, progress: bool = True, controller=None) -> Result:
+def run(sc: Scenario, plan_source=None, progress: bool = True, controller=None,
+        fast: bool = True) -> Result:
     """Simulate one scenario; returns the log, the metrics and the plan.
+
+    ``fast``: run the default controller on the rigid plant through the compiled steps of
+    :mod:`controller.compiled_step` (the same log to round-off); False, or a custom
+    controller, or the MuJoCo plant: the generic loop below, one Python call per part
+    per tick.
 
     Raises :class:`controller.errors.PlanRefused` for a plan with samples a run cannot
     follow, and the scenario's own errors for bad fields.
     """
-    from controller.metrics import compute_metrics
-
     wall0 = time.perf_counter()
     s = setup(sc, plan_source, controller)
+    if fast:
+        from controller import compiled_step
+
+        if compiled_step.supports(s, controller):
+            traj, notes = compiled_step.run_loop(s, sc, progress)
+            return _finish(sc, s, traj, wall0, notes)
     plant, state, ctrl = s.plant, s.state, s.controller
     dt = 1.0 / sc.control_rate
     rec: dict[str, list] = {k: [] for k in LOG_KEYS}
@@ -379,13 +397,20 @@ def run(sc: Scenario, plan_source=None, progress: bool = True, controller=None) 
         rec["condition"].append(log.get("condition", np.nan))
         rec["wrench"].append(plant.wrench(t))
     traj = {k: np.asarray(v) for k, v in rec.items()}
+    if estimates:
+        traj["zeta_estimated"] = np.asarray(estimates)
+    return _finish(sc, s, traj, wall0, [])
+
+
+def _finish(sc: Scenario, s: Setup, traj: dict, wall0: float, notes: list[str]) -> Result:
+    """The plan's columns added to the log, the metrics, the result."""
+    from controller.metrics import compute_metrics
+
     traj["zeta_d_ddot"] = s.ref.zeta_ddot
     traj["f_cc_d"] = s.ref.f_cc_d
     traj["tau_planned"] = np.column_stack([s.ref.tau1, s.ref.tau2])
-    if estimates:
-        traj["zeta_estimated"] = np.asarray(estimates)
     wall = time.perf_counter() - wall0
-    warnings = list(getattr(s.plan, "warnings", []) or [])
-    metrics = compute_metrics(traj, plant, s.true, s.est, sc, wall, s.squeeze, s.model_errors,
-                              plan=s.plan, warnings=warnings)
-    return Result(sc, traj, metrics, s.arrays, warnings, plant)
+    warnings = list(getattr(s.plan, "warnings", []) or []) + list(notes)
+    metrics = compute_metrics(traj, s.plant, s.true, s.est, sc, wall, s.squeeze,
+                              s.model_errors, plan=s.plan, warnings=warnings)
+    return Result(sc, traj, metrics, s.arrays, warnings, s.plant)

@@ -86,6 +86,26 @@ def build_full_model(shape: SupportShape | None = None):
     return acc, proj, energy
 
 
+def rk4(acc, q, qd, h: float, k1v):
+    """One classical RK4 step of ``q'' = acc(q, q', s)`` with the torque held [m, rad, s].
+
+    ``k1v``: ``acc`` at the start (already evaluated); ``s`` in (0.5, 1.0) is the stage's
+    time offset as a fraction of h. Works on numpy arrays and on CasADi SX alike (the
+    compiled step of :func:`build_step` is this function on symbols).
+    """
+    k1q = qd
+    k2q, k2v = qd + 0.5 * h * k1v, acc(q + 0.5 * h * k1q, qd + 0.5 * h * k1v, 0.5)
+    k3q, k3v = qd + 0.5 * h * k2v, acc(q + 0.5 * h * k2q, qd + 0.5 * h * k2v, 0.5)
+    k4q, k4v = qd + h * k3v, acc(q + h * k3q, qd + h * k3v, 1.0)
+    return (q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q),
+            qd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
+
+
+def friction_torque(coulomb, qd, eps: float, xp=np):
+    """Smoothed Coulomb joint friction ``-F tanh(theta_dot / eps)`` (6,) [N m] (numpy or SX)."""
+    return -coulomb * xp.tanh(qd[:6] / eps)
+
+
 _FULL: dict = {}
 
 
@@ -95,6 +115,73 @@ def full_model(shape: SupportShape | None = None):
     if key not in _FULL:
         _FULL[key] = build_full_model(key)
     return _FULL[key]
+
+
+def step_layouts(substeps: int) -> tuple[Layout, Layout]:
+    """Input and output layouts of :func:`build_step` for ``substeps`` RK4 substeps.
+
+    In: state q, q_dot; the held torque tau (6,) [N m]; the wrench W [N, N, N m] at the
+    start, middle and end of each substep (columns); parameters p, constants c_i [m],
+    Baumgarte rate [1/s], Coulomb torques F (6,) [N m] and their tanh width eps [rad/s];
+    the substep h [s]. Out: q, q_dot after the step; the :data:`ACC` output at its start;
+    per substep the normal and tangential forces [N] and d_i [m] at its start (for
+    Eqs. (15)-(16)) and the largest |C(q)| [m] RK4 left before the projection.
+    """
+    s = int(substeps)
+    return (Layout(q=NQ, qd=NQ, tau=6, w=(NW, 3 * s), p=PARAMS.size, c=2, alpha=1,
+                   coulomb=6, eps=1, h=1),
+            Layout(q=NQ, qd=NQ, acc=ACC.size, normal=(2, s), tangential=(2, s), d=(2, s),
+                   defect=s))
+
+
+def build_step(shape: SupportShape | None = None, substeps: int = 1) -> ca.Function:
+    """One control period of :meth:`Plant.advance` as one SX function (layouts of
+    :func:`step_layouts`): per substep the KKT accelerations of Eqs. (5)-(6) with the
+    smoothed Coulomb friction, :func:`rk4` and one Gauss-Newton projection (the compiled
+    ``plant_accelerations`` and ``plant_projection`` called on symbols, so nothing is
+    written twice). :meth:`Plant.project` iterates while |C| >= its tolerance; a caller
+    of this step redoes the period with :meth:`Plant.advance` when ``defect`` says so.
+    """
+    IN, OUT = step_layouts(substeps)
+    x, v = IN.symbols()
+    acc_f, proj_f, _ = full_model(shape)
+    q, qd, tau, W, h = v["q"], v["qd"], v["tau"], v["w"], v["h"][0]
+    fixed = (v["p"], v["c"], v["alpha"])
+
+    def raw(qs, qds, w):
+        tau_total = tau + friction_torque(v["coulomb"], qds, v["eps"][0], ca)
+        return acc_f(ca.vertcat(qs, qds, tau_total, *fixed, w))
+
+    first, normal, tangential, d, defect = None, [], [], [], []
+    for j in range(int(substeps)):
+        out = raw(q, qd, W[:, 3 * j])
+        first = out if first is None else first
+        lam = out[ACC.slices["lam"]]
+        normal.append(lam[[0, 2]])
+        tangential.append(lam[[1, 3]])
+        d.append(ca.vertcat(out[ACC.slices["d1"]], out[ACC.slices["d2"]]))
+
+        def acc(qs, qds, frac, j=j):
+            return raw(qs, qds, W[:, 3 * j + (1 if frac == 0.5 else 2)])[ACC.slices["qdd"]]
+
+        q, qd = rk4(acc, q, qd, h, out[ACC.slices["qdd"]])
+        po = proj_f(ca.vertcat(q, qd, ca.DM.zeros(6), *fixed, ca.DM.zeros(NW)))
+        defect.append(ca.mmax(ca.fabs(po[PROJ.slices["C"]])))
+        q, qd = po[PROJ.slices["q"]], po[PROJ.slices["qd"]]
+    return ca.Function("plant_step", [x], [OUT.stack(
+        q=q, qd=qd, acc=first, normal=ca.horzcat(*normal), tangential=ca.horzcat(*tangential),
+        d=ca.horzcat(*d), defect=ca.vertcat(*defect))], {"cse": True})
+
+
+_STEP: dict = {}
+
+
+def step_model(shape: SupportShape | None = None, substeps: int = 1) -> ca.Function:
+    """:func:`build_step` for a shape and a substep count (cached)."""
+    key = (shape_key(shape), int(substeps))
+    if key not in _STEP:
+        _STEP[key] = build_step(*key)
+    return _STEP[key]
 
 
 @dataclass
@@ -117,14 +204,15 @@ class ContactState:
 
     @property
     def friction_angle(self) -> np.ndarray:
-        """Signed angle of f_i from the normal n_i [rad]."""
-        return np.array([grasp.friction_angles(self.f1, self.n1),
-                         grasp.friction_angles(self.f2, self.n2)])
+        """Signed angle of f_i from the normal n_i [rad], (2,) (or (N, 2) for stacks)."""
+        return np.stack([grasp.friction_angles(self.f1, self.n1),
+                         grasp.friction_angles(self.f2, self.n2)], axis=-1)
 
     @property
     def f_cc(self) -> float:
-        """Critical contact force, Eq. (19) [N]."""
-        return float(grasp.critical_force(self.f1, self.f2, self.e12))
+        """Critical contact force, Eq. (19) [N] (an (N,) array for stacks)."""
+        f = grasp.critical_force(self.f1, self.f2, self.e12)
+        return float(f) if np.ndim(f) == 0 else f
 
 
 @dataclass
@@ -224,7 +312,7 @@ class Plant:
     def friction_torque(self, qd: np.ndarray) -> np.ndarray:
         if self.coulomb is None:
             return np.zeros(6)
-        return -self.coulomb * np.tanh(qd[:6] / self.eps)
+        return friction_torque(self.coulomb, qd, self.eps)
 
     def accelerations(self, q, qd, tau, t: float = 0.0):
         """q_ddot (9,), lambda (4,) and the raw output (:data:`ACC`) of the KKT system above."""
@@ -233,12 +321,17 @@ class Plant:
         return ACC.get(out, "qdd"), ACC.get(out, "lam"), out
 
     def contact_state(self, lam: np.ndarray, out: np.ndarray) -> ContactState:
-        g = {k: ACC.get(out, k) for k in ("n1", "t1", "P1", "d1", "n2", "t2", "P2", "d2")}
-        f1 = lam[0] * g["n1"] + lam[1] * g["t1"]
-        f2 = lam[2] * g["n2"] + lam[3] * g["t2"]
-        return ContactState(f1, f2, np.array([lam[0], lam[2]]), np.array([lam[1], lam[3]]),
+        """The contact forces f_i = lambda_n,i n_i + lambda_t,i t_i (Eq. (4)) and geometry.
+
+        ``lam`` (..., 4) and ``out`` (..., :data:`ACC`) may be stacks of instants (rows);
+        the fields are then stacks too.
+        """
+        g = {k: out[..., ACC.slices[k]] for k in ("n1", "t1", "P1", "d1", "n2", "t2", "P2", "d2")}
+        f1 = lam[..., 0, None] * g["n1"] + lam[..., 1, None] * g["t1"]
+        f2 = lam[..., 2, None] * g["n2"] + lam[..., 3, None] * g["t2"]
+        return ContactState(f1, f2, lam[..., [0, 2]], lam[..., [1, 3]],
                             g["n1"], g["n2"], g["P1"], g["P2"],
-                            np.array([g["d1"][0], g["d2"][0]]))
+                            np.concatenate([g["d1"], g["d2"]], axis=-1))
 
     def contact(self, q, qd, tau, t: float = 0.0) -> tuple[np.ndarray, ContactState]:
         qdd, lam, out = self.accelerations(q, qd, tau, t)
@@ -266,14 +359,37 @@ class Plant:
     # ------------------------------------------------------------- stepping
     def check(self, t: float, cs: ContactState, half_length: float) -> None:
         """Eqs. (15)-(16) and the palm edges; records events."""
+        self._check(t, cs.normal, cs.tangential, cs.d, half_length)
+
+    def _check(self, t: float, normal, tangential, d, half_length: float) -> None:
         for i in range(2):
-            fn, ft = cs.normal[i], cs.tangential[i]
-            self.events.update(t, "separation", i + 1, fn < 0.0, fn, min)
+            fn, ft = normal[i], tangential[i]
+            self.events.update(t, "separation", i + 1, fn < 0.0, fn, min)  # Eq. (15)
             ratio = abs(ft) / fn if fn > 0 else np.inf
             self.events.update(t, "slip", i + 1, fn >= 0.0 and ratio > self.mu,
-                               ratio - self.mu, max)
-            self.events.update(t, "palm_edge", i + 1, abs(cs.d[i]) > half_length,
-                               abs(cs.d[i]), max)
+                               ratio - self.mu, max)  # Eq. (16)
+            self.events.update(t, "palm_edge", i + 1, abs(d[i]) > half_length,
+                               abs(d[i]), max)
+
+    def check_many(self, times: np.ndarray, normal: np.ndarray, tangential: np.ndarray,
+                   d: np.ndarray, half_length: float) -> None:
+        """:meth:`check` at each of the instants ``times`` (K,) [s] in order, from stacked
+        normal and tangential forces (K, 2) [N] and contact coordinates (K, 2) [m].
+
+        The same events as K calls of :meth:`check`: only the instants where a condition
+        holds, and the one after each (which closes an event), are visited.
+        """
+        fn, ft = np.asarray(normal, dtype=float), np.asarray(tangential, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(fn > 0, np.abs(ft) / fn, np.inf)
+        active = np.any((fn < 0.0) | ((fn >= 0.0) & (ratio > self.mu))
+                        | (np.abs(d) > half_length), axis=1)
+        visit = active.copy()
+        visit[1:] |= active[:-1]
+        if self.events._open:  # an event open from before closes at the first instant
+            visit[:1] = True
+        for k in np.flatnonzero(visit):
+            self._check(float(times[k]), fn[k], ft[k], d[k], half_length)
 
     def step(self, state: PlantState, tau: np.ndarray, dt: float, substeps: int = 1) -> PlantState:
         """Advance ``state`` by dt [s] with the joint torques tau (6,) [N m] held.
@@ -297,13 +413,11 @@ class Plant:
             self.check(tk, cs, half)
             if first is None:
                 first = (qdd1, cs)
-            acc = self.accelerations
-            k1q, k1v = qd, qdd1
-            k2q, k2v = qd + 0.5 * h * k1v, acc(q + 0.5 * h * k1q, qd + 0.5 * h * k1v, tau, tk + h / 2)[0]
-            k3q, k3v = qd + 0.5 * h * k2v, acc(q + 0.5 * h * k2q, qd + 0.5 * h * k2v, tau, tk + h / 2)[0]
-            k4q, k4v = qd + h * k3v, acc(q + h * k3q, qd + h * k3v, tau, tk + h)[0]
-            q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-            qd = qd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+
+            def acc(qs, qds, frac, tk=tk):
+                return self.accelerations(qs, qds, tau, tk + frac * h)[0]
+
+            q, qd = rk4(acc, q, qd, h, qdd1)
             q, qd = self.project(q, qd)
         return q, qd, first[0], first[1]
 

@@ -91,8 +91,8 @@ def build_task_space(branches: tuple[int, int], shape=None):
     M, h = mass_and_bias(q, qd, p, w)  # Eqs. (5)-(6) with the external wrench W
     B = B_matrix()
     U = J.T @ M @ J  # Eq. (11)
-    f = -ca.solve(U, J.T @ (h + M @ Jdzd))  # Eq. (7)
-    g = ca.solve(U, J.T @ B)  # Eq. (7)
+    fg = ca.solve(U, ca.horzcat(J.T @ (h + M @ Jdzd), J.T @ B))  # one factorisation of U
+    f, g = -fg[:, 0], fg[:, 1:]  # Eq. (7)
     zdd = f + g @ tau
     qdd = J @ zdd + Jdzd
     A = constraint_jacobian(q, p, c, shape)
@@ -116,12 +116,11 @@ def build_task_space(branches: tuple[int, int], shape=None):
     y2 = ca.dot(e12, F1)  # Eq. (23)
     # L_xi^3 y1 and L_xi y2 (the tau part of xi is zero); a time-varying wrench W(t) adds
     # its own rate, (d zeta''/d W) W' and (d y2/d W) W', fed forward from the plan
-    w_dot = v["w_dot"]
-    L3y1 = ca.jtimes(zdd, x12, xi12) + ca.jtimes(zdd, w, w_dot)
-    L1y2 = ca.jtimes(y2, x12, xi12) + ca.jtimes(y2, w, w_dot)
+    # (one forward sweep along (xi, W') gives both: L = [L_xi^3 y1; L_xi y2])
+    L = ca.jtimes(ca.vertcat(zdd, y2), ca.vertcat(x12, w), ca.vertcat(xi12, v["w_dot"]))
     Phi = ca.vertcat(g, ca.jacobian(y2, tau))  # decoupling matrix, Eq. (25)
     control = ca.Function("control_terms", [x], [CONTROL.stack(
-        Phi=Phi, L=ca.vertcat(L3y1, L1y2), z3=zdd, y2=y2, F1=F1, F2=F2, e12=e12)])
+        Phi=Phi, L=L, z3=zdd, y2=y2, F1=F1, F2=F2, e12=e12)], {"cse": True})
     return model, control
 
 
@@ -198,7 +197,8 @@ class TaskSpaceModel:
         return self.terms(zeta, np.zeros(5)).q
 
     def contact_direction(self, zeta, zeta_dot=None) -> tuple[np.ndarray, np.ndarray]:
-        """e12 (unit P_1 -> P_2) and its rate [1/s] at a task-space point, for any shape.
+        """e12 (unit P_1 -> P_2) and its rate [1/s] at a task-space point (5,) or a stack
+        of them (N, 5), for any shape.
 
         The contacts are P_i = r_O - h(psi_i) n_i - h'(psi_i) t_i (:mod:`controller.contact`),
         psi_i = phi_i - phi_O + pi. Written as P_2 - P_1 = h_1 (Q_2 - Q_1) with
@@ -208,20 +208,20 @@ class TaskSpaceModel:
         Rates from n_i' = phi_i' t_i, t_i' = -phi_i' n_i and h''.
         """
         z = np.asarray(zeta, dtype=float)
-        zd = np.zeros(5) if zeta_dot is None else np.asarray(zeta_dot, dtype=float)
+        zd = np.zeros_like(z) if zeta_dot is None else np.asarray(zeta_dot, dtype=float)
         shape = self.system.ball.support
         Q, Qd, hs = [], [], []
-        for i in (3, 4):
-            n = np.array([np.cos(z[i]), np.sin(z[i])])
-            t = np.array([-n[1], n[0]])
-            psi, psi_dot = z[i] - z[2] + np.pi, zd[i] - zd[2]
-            h, h1, h2 = (float(shape.h(psi, k)) for k in range(3))
+        for i in (3, 4):  # any leading axes: a stack of points gives a stack of directions
+            n = np.stack([np.cos(z[..., i]), np.sin(z[..., i])], axis=-1)
+            t = np.stack([-n[..., 1], n[..., 0]], axis=-1)
+            psi, psi_dot = z[..., i] - z[..., 2] + np.pi, zd[..., i] - zd[..., 2]
+            h, h1, h2 = (np.asarray(shape.h(psi, k), dtype=float) for k in range(3))
             k, k_dot = h1 / h, (h2 / h - (h1 / h) ** 2) * psi_dot
             hs.append((h, h1 * psi_dot))
-            Q.append(n + k * t)
-            Qd.append(zd[i] * t + k_dot * t - k * zd[i] * n)
+            Q.append(n + k[..., None] * t)
+            Qd.append(zd[..., i, None] * t + k_dot[..., None] * t - (k * zd[..., i])[..., None] * n)
         (ha, ha_dot), (hb, hb_dot) = hs
         s, s_dot = hb / ha, (hb_dot * ha - hb * ha_dot) / ha**2
-        q1, q2 = -Q[0], -(s * Q[1])
-        q1_dot, q2_dot = -Qd[0], -(s_dot * Q[1] + s * Qd[1])
+        q1, q2 = -Q[0], -(s[..., None] * Q[1])
+        q1_dot, q2_dot = -Qd[0], -(s_dot[..., None] * Q[1] + s[..., None] * Qd[1])
         return grasp.e12(q1, q2), grasp.e12_rate(q1, q2, q1_dot, q2_dot)
