@@ -39,7 +39,6 @@ import os
 import shutil
 import subprocess
 import tempfile
-import time
 import warnings
 from pathlib import Path
 
@@ -146,10 +145,16 @@ def _source(f: ca.Function) -> str:
     return cg.dump()
 
 
+_DIGEST: dict[int, tuple[ca.Function, str]] = {}
+
+
 def cached(f: ca.Function) -> Path:
-    """The cache file of a function's compiled C (present or not)."""
-    digest = hashlib.sha256((_source(f) + " ".join(FLAGS) + ca.__version__).encode())
-    return cache_dir() / f"{f.name()}-{digest.hexdigest()[:20]}.so"
+    """The cache file of a function's compiled C (present or not): its name and a hash of
+    the generated source, the flags and CasADi's version (a changed formula is a new file)."""
+    if id(f) not in _DIGEST:  # f is kept alive with its digest, so the id stays its own
+        text = _source(f) + " ".join(FLAGS) + ca.__version__
+        _DIGEST[id(f)] = (f, hashlib.sha256(text.encode()).hexdigest()[:20])
+    return cache_dir() / f"{f.name()}-{_DIGEST[id(f)][1]}.so"
 
 
 def jit(f: ca.Function) -> ca.Function:
@@ -165,7 +170,7 @@ def jit(f: ca.Function) -> ca.Function:
             src, lib = Path(tmp) / f"{f.name()}.c", Path(tmp) / "lib.so"
             src.write_text(_source(f))
             done = subprocess.run([cc, *FLAGS, str(src), "-o", str(lib)], capture_output=True,
-                                  text=True)
+                                  text=True, check=False)
             if done.returncode:
                 raise OSError(f"{cc} failed on {f.name()}: {done.stderr[-500:]}")
             os.replace(lib, path)  # atomic: concurrent runs see a whole file or none
@@ -215,11 +220,9 @@ def evaluators(funcs, ticks: int, warn: list[str]):
 
 def supports(s, controller) -> bool:
     """Whether the setup ``s`` of :func:`controller.loop.setup` runs here: the default
-    controller (built by ``setup``) on the rigid plant."""
-    from controller.loop import PaperController
-
-    return controller is None and type(s.plant) is Plant and \
-        type(s.controller) is PaperController
+    controller (a :class:`controller.loop.PaperController` that ``setup`` built, when no
+    controller was given) on the rigid plant."""
+    return controller is None and type(s.plant) is Plant
 
 
 def reference_rows(s, paper) -> np.ndarray:
@@ -265,7 +268,7 @@ def run_loop(s, sc, progress: bool = True) -> tuple[dict[str, np.ndarray], list[
     last = K - 1
     SIN, SOUT = step_layouts(S)
     warn: list[str] = []
-    (cf, pf), compiled_c = evaluators([control_model(ctrl, paper), step_model(plant.shape, S)],
+    (cf, pf), _ = evaluators([control_model(ctrl, paper), step_model(plant.shape, S)],
                                       K, warn)
     xc, rc, xp, rp = cf.x, cf.r, pf.x, pf.r
 
@@ -328,7 +331,7 @@ def run_loop(s, sc, progress: bool = True) -> tuple[dict[str, np.ndarray], list[
     for k in steps:
         xc[ref_sl] = R[k]
         if not ideal:
-            q, qd = xc[0:9].copy(), xc[9:18].copy()
+            q = xc[0:9].copy()
             theta_m = sensors.encoders(q[:6], tau_cmd)
             if tactile is not None:
                 est = tactile(q, theta_m)

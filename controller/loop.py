@@ -9,7 +9,9 @@ without a step, so the log spans the whole plan.
 
 The controller is any callable ``controller(obs: Observation) -> tau`` (6,)
 [N m]; the default is :class:`PaperController`, the feedback of Section 3.2
-with the torque integrator of Eq. (21).
+with the torque integrator of Eq. (21). The default controller on the rigid plant
+runs the same ticks through two compiled steps (:mod:`controller.compiled_step`);
+``run(..., fast=False)`` keeps the loop below for it too.
 """
 
 from __future__ import annotations
