@@ -139,6 +139,22 @@ def main() -> int:
     print(f"goal: >= {GOAL:.0f}x real time in CPU time: fast-c {best:.1f}x "
           f"({'met' if best >= GOAL else 'NOT met'}); fast-vm {sim / med['fast-vm']:.1f}x")
 
+    from controller import compiled_step
+    from controller.loop import setup
+
+    loops = []
+    for mode in ("0", "1"):  # the ticks alone: setup (plan, models) left out
+        os.environ["ROLLING_CONTACTS_JIT"] = mode
+        try:
+            st = setup(sc)
+            c0 = cpu()
+            compiled_step.run_loop(st, sc, progress=False)
+            loops.append(cpu() - c0)
+        finally:
+            os.environ.pop("ROLLING_CONTACTS_JIT", None)
+    print(f"the ticks alone (compiled_step.run_loop, log columns included): fast-vm "
+          f"{sim / loops[0]:.1f}x, fast-c {sim / loops[1]:.1f}x real time")
+
     ref = results["baseline"].traj
     print("\nlargest |difference| to the baseline per logged column (SI units of the column)")
     for name in ("generic", "fast-vm", "fast-c"):
