@@ -210,7 +210,7 @@ def evaluators(funcs, ticks: int, warn: list[str]):
     if jit_wanted(ticks, funcs):
         try:
             return [Evaluator(jit(f)) for f in funcs], True
-        except OSError as exc:
+        except (OSError, RuntimeError) as exc:  # no compiler, no cache, a bad library
             warn.append(f"compiled step unavailable, CasADi's virtual machine used: {exc}")
     return [Evaluator(f) for f in funcs], False
 
