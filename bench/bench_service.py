@@ -63,17 +63,36 @@ def _free_port() -> int:
 
 PYTHON_PATH: str | None = None
 
+# An editable install's import hook comes before PYTHONPATH: this sitecustomize (imported
+# after the .pth files) drops it, so a server run with --python-path / --before really
+# imports that tree, in its solver processes too.
+_SHIM = """import sys
+sys.meta_path[:] = [f for f in sys.meta_path
+                    if not getattr(f, "__module__", "").startswith("__editable__")]
+"""
+
+
+def _shim() -> str:
+    import tempfile
+
+    d = Path(tempfile.gettempdir()) / "rolling-contacts-bench-shim"
+    d.mkdir(exist_ok=True)
+    (d / "sitecustomize.py").write_text(_SHIM)
+    return str(d)
+
 
 def start_server(port: int, env: dict[str, str] | None = None,
                  workers: int = 1, wait: bool = True) -> subprocess.Popen:
     exe = Path(sys.executable).parent / "rolling-contacts"
     full = {**os.environ, **(env or {})}
     if PYTHON_PATH:
-        full["PYTHONPATH"] = PYTHON_PATH
+        full["PYTHONPATH"] = os.pathsep.join([_shim(), PYTHON_PATH])
     proc = subprocess.Popen(
         [str(exe), "serve", "--port", str(port), "--log-level", "warning",
          "--workers", str(workers)],
         env=full, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
+        # the forkserver of the solver processes imports from its working directory first
+        cwd=PYTHON_PATH or ROOT,
     )
     deadline = time.monotonic() + (120 if wait else -1)
     if not wait:
@@ -94,53 +113,78 @@ def latency(args) -> None:
     from fastapi.encoders import jsonable_encoder
 
     import planner
+    from planner.encoding import MEDIA_TYPES, encode_plan
     from planner.models import dump_plan_json
 
     request = json.loads((ROOT / "examples" / "paper.json").read_text())
     body = json.dumps(request).encode()
 
-    proc = None
-    url = args.url
-    if url is None:
-        port = _free_port()
-        proc = start_server(port)
-        url = f"http://127.0.0.1:{port}"
-    from planner.encoding import MEDIA_TYPES, encode_plan
-
-    formats = ["json", "npz", "arrow"]
-    http, size = {}, {}
+    servers: dict[str, str] = {}
+    procs = []
+    global PYTHON_PATH
     try:
-        with httpx.Client(base_url=url, timeout=60) as client:
-            for fmt in formats:
-                headers = {"content-type": "application/json", "accept": MEDIA_TYPES[fmt],
-                           "accept-encoding": "identity"}
+        if args.url is not None:
+            servers["server"] = args.url
+        else:
+            trees = [("this tree", PYTHON_PATH)]
+            if args.before:
+                trees.insert(0, ("before", args.before))
+            for label, tree in trees:
+                PYTHON_PATH, kept = tree, PYTHON_PATH
+                port = _free_port()
+                procs.append(start_server(port))
+                PYTHON_PATH = kept
+                servers[label] = f"http://127.0.0.1:{port}"
+        clients = {k: httpx.Client(base_url=u, timeout=60) for k, u in servers.items()}
+        formats = ["json", "npz", "arrow"]
+        planner.plan(request)  # warm: imports, spline set-up
+        times: dict[tuple[str, str], list[float]] = {}
+        size: dict[str, int] = {}
+        print(f"POST /v1/plans, paper scenario, one client, median of {args.repeat}; baseline: "
+              "planner.plan + encode in this process, timed alternately with each server's "
+              "request (goal: <= 1.3x)", flush=True)
+        for fmt in formats:
+            headers = {"content-type": "application/json", "accept": MEDIA_TYPES[fmt],
+                       "accept-encoding": "identity"}
 
-                def call(headers=headers):
-                    r = client.post("/v1/plans", content=body, headers=headers)
-                    r.read()
-                    assert r.status_code == 200, r.text[:300]
-                    return r
+            def call(client, headers=headers):
+                r = client.post("/v1/plans", content=body, headers=headers)
+                r.read()
+                assert r.status_code == 200, r.text[:300]
+                return r
 
-                size[fmt] = len(call().content)
-                for _ in range(3):  # warm the server's caches and the connection
-                    call()
-                http[fmt] = _median_time(call, args.repeat)
+            def local(fmt=fmt):
+                return encode_plan(planner.plan(request), fmt)
+
+            for client in clients.values():  # warm the server's caches and the connection
+                size[fmt] = len(call(client).content)
+                for _ in range(2):
+                    call(client)
+            order = ["local", *clients]
+            for k in range(args.repeat):
+                for who in order[k % len(order):] + order[:k % len(order)]:
+                    t0 = time.perf_counter()
+                    local() if who == "local" else call(clients[who])
+                    times.setdefault((fmt, who), []).append(time.perf_counter() - t0)
+        for c in clients.values():
+            c.close()
     finally:
-        if proc is not None:
+        for proc in procs:
             proc.terminate()
             proc.wait(timeout=10)
 
-    planner.plan(request)  # warm: imports, spline set-up
+    med = {k: statistics.median(v) for k, v in times.items()}
+    head = "".join(f" {label + ' ms':>16s} {'ratio':>6s}" for label in servers)
+    print(f"  {'format':6s} {'reply MB':>8s} {'in-process ms':>14s}{head}")
+    for fmt in formats:
+        local_t = med[(fmt, "local")]
+        row = "".join(f" {med[(fmt, s)] * 1e3:16.2f} {med[(fmt, s)] / local_t:5.2f}x"
+                      for s in servers)
+        last = med[(fmt, list(servers)[-1])] / local_t
+        print(f"  {fmt:6s} {size[fmt] / 1e6:8.2f} {local_t * 1e3:14.2f}{row}  "
+              f"{'ok' if last <= 1.3 else 'over the goal'}")
     compute = _median_time(lambda: planner.plan(request), args.repeat)
     plan = planner.plan(request)
-    print(f"POST /v1/plans, paper scenario ({len(plan.t)} samples), one client, median of "
-          f"{args.repeat}; baseline: planner.plan + encode in this process (goal: <= 1.3x)")
-    print(f"  {'format':6s} {'reply MB':>8s} {'HTTP ms':>8s} {'plan+encode ms':>15s} {'ratio':>6s}")
-    for fmt in formats:
-        local = _median_time(lambda f=fmt: encode_plan(planner.plan(request), f), args.repeat)
-        ratio = http[fmt] / local
-        print(f"  {fmt:6s} {size[fmt] / 1e6:8.2f} {http[fmt] * 1e3:8.2f} {local * 1e3:15.2f} "
-              f"{ratio:5.2f}x {'ok' if ratio <= 1.3 else 'over the goal'}")
     print(f"  planner.plan alone: {compute * 1e3:.2f} ms")
 
     fast = _median_time(lambda: dump_plan_json(plan), args.repeat)
@@ -152,7 +196,6 @@ def latency(args) -> None:
     print(f"  dump_plan_json (orjson, numpy)   {fast * 1e3:8.2f} ms")
     print(f"  model_dump_json (pydantic)       {pyd * 1e3:8.2f} ms   ({pyd / fast:5.1f}x slower)")
     print(f"  jsonable_encoder + json.dumps    {enc * 1e3:8.2f} ms   ({enc / fast:5.1f}x slower)")
-
 
 
 # ============================================================================ scenarios
@@ -473,6 +516,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenario", default="latency",
                    choices=["latency", "all", *SCENARIOS], help="what to measure")
     p.add_argument("--python-path", help="run the servers from this source tree")
+    p.add_argument("--before", metavar="DIR",
+                   help="latency: also run a server from this source tree (e.g. the code "
+                        "before a change, from git archive), timed alternately with the other")
     p.add_argument("--victims", type=int, default=200,
                    help="starvation: small requests sent during the flood (default 200)")
     p.add_argument("--contacts", type=int, default=3000,

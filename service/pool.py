@@ -28,6 +28,7 @@ import multiprocessing
 import os
 import signal
 import threading
+from multiprocessing import reduction
 from typing import Any
 
 log = logging.getLogger("service")
@@ -63,6 +64,7 @@ class Worker:
         self.proc.start()
         child.close()
         self.backends: list[dict[str, Any]] | None = None
+        self.reply_fd: int | None = None  # the worker's reply buffer (service.worker)
 
     @property
     def pid(self) -> int:
@@ -71,8 +73,10 @@ class Worker:
 
     def wait_ready(self) -> list[dict[str, Any]]:
         """Block until the worker has started; return its backend descriptions."""
-        kind, backends = self.conn.recv()
+        kind, backends, shared = self.conn.recv()
         assert kind == "ready"
+        if shared:
+            self.reply_fd = reduction.recv_handle(self.conn)
         self.backends = backends
         return backends
 
@@ -89,10 +93,16 @@ class Worker:
             loop.remove_reader(fd)
         os.set_blocking(fd, True)  # uvloop's add_reader makes it non-blocking
         try:
-            return self.conn.recv()
+            answer = self.conn.recv()
         except (EOFError, OSError):
             raise WorkerDied(f"solver process {self.pid} ended with code "
                              f"{self.proc.exitcode}") from None
+        if answer[0] == "shared":  # the body is in the reply buffer: one copy out
+            try:
+                return ("ok", read_reply(self.reply_fd, answer[1]))
+            except OSError as exc:  # closed by a shutdown meanwhile
+                raise WorkerDied(f"reply buffer of solver process {self.pid}: {exc}") from None
+        return answer
 
     def kill(self) -> None:
         """SIGKILL the process (idempotent)."""
@@ -114,7 +124,14 @@ class Worker:
         finally:
             loop.remove_reader(fd)
         self.proc.join()
+        self.close()
+
+    def close(self) -> None:
+        """Close the pipe and the reply buffer (the process has gone)."""
         self.conn.close()
+        if self.reply_fd is not None:
+            os.close(self.reply_fd)
+            self.reply_fd = None
 
 
 class Pool:
@@ -159,7 +176,7 @@ class Pool:
             w.kill()
         for w in workers:
             w.proc.join(timeout=5)
-            w.conn.close()
+            w.close()
 
     def pids(self) -> list[int]:
         """Process ids of the current workers."""
@@ -230,6 +247,20 @@ class Pool:
         with self._lock:
             return {"workers": len(self.workers), "busy": self.busy,
                     "queued": len(self._waiters)}
+
+
+def read_reply(fd: int | None, size: int) -> bytes:
+    """The first ``size`` bytes of a worker's reply buffer."""
+    if fd is None:  # pragma: no cover - the worker only says "shared" when it has one
+        raise WorkerDied("a shared reply from a solver process without a reply buffer")
+    parts, done = [b""], 0
+    while done < size:  # one pread up to 2 GB on Linux
+        part = os.pread(fd, size - done, done)
+        if not part:
+            raise WorkerDied(f"the reply buffer ended at {done} of {size} bytes")
+        parts.append(part)
+        done += len(part)
+    return parts[1] if len(parts) == 2 else b"".join(parts)
 
 
 def _hand(fut: asyncio.Future, worker: Worker, pool: Pool) -> None:

@@ -7,11 +7,19 @@ the client goes away, the server kills it with ``SIGKILL`` and starts another
 one, so its CPU and memory are returned to the system at once
 (:mod:`service.pool`).
 
-Protocol on the pipe: the worker first sends ``("ready", backends)`` with the
-description of every installed backend; then, for each ``(job, request)`` it
-receives, it sends back one of
+Protocol on the pipe: the worker first sends ``("ready", backends, shared)``
+with the description of every installed backend, and, when ``shared`` is true,
+the file descriptor of its reply buffer (an anonymous ``memfd``, passed over the
+pipe's Unix socket). Then, for each ``(job, request)`` it receives, it sends back
+one of
 
-- ``("ok", body)``: the JSON body of the 200 answer (bytes);
+- ``("ok", body)``: the body of the 200 answer (bytes), already encoded in the
+  reply's format (JSON, npz or Arrow);
+- ``("shared", size)``: the same, for a body over :data:`INLINE_BYTES`: its
+  ``size`` bytes are in the reply buffer, which the server reads with one
+  ``pread`` before it gives the worker another job. A plan of several MB then
+  costs one copy in and one copy out instead of pickling and a pipe transfer
+  in 64 KB pieces (about 30 ms for the paper's 9 MB JSON plan);
 - ``("error", status, code, message, field)``: a :class:`planner.errors.PlannerError`,
   mapped to its HTTP answer by :func:`service.errors.planner_error_fields`;
 - ``("internal", kind, message, traceback)``: anything else: a bug, answered 500.
@@ -21,6 +29,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+from multiprocessing import reduction
 import resource
 import signal
 import sys
@@ -37,6 +46,8 @@ from planner.errors import PlannerError
 from service.errors import planner_error_fields
 
 _PR_SET_PDEATHSIG = 1
+INLINE_BYTES = 256 * 1024
+"""Bodies up to this size [bytes] travel in the pipe message; larger ones in the reply buffer."""
 
 
 def describe_backends() -> list[dict[str, Any]]:
@@ -68,6 +79,25 @@ JOBS: dict[str, Callable[[Any], bytes]] = {"plan": partial(_plan, "json"), "plan
         "plan:arrow": partial(_plan, "arrow"), "allocate": _allocate, "compare": _compare}
 
 
+def reply_buffer() -> int | None:
+    """A file descriptor of a fresh anonymous memory file (Linux ``memfd``); None elsewhere."""
+    create = getattr(os, "memfd_create", None)
+    if create is None:  # pragma: no cover - not Linux
+        return None
+    try:
+        return create("rolling-contacts-reply", os.MFD_CLOEXEC)
+    except OSError:  # pragma: no cover - no memfd in this kernel or sandbox
+        return None
+
+
+def write_reply(fd: int, body: bytes) -> None:
+    """Write ``body`` at the start of the reply buffer ``fd``, sized to it exactly."""
+    os.ftruncate(fd, len(body))
+    view, done = memoryview(body), 0
+    while done < len(body):
+        done += os.pwrite(fd, view[done:], done)
+
+
 def _die_with_parent() -> None:
     """Linux: get SIGKILL when the server process dies, so no solve outlives it."""
     if sys.platform.startswith("linux"):
@@ -86,14 +116,22 @@ def main(conn: Connection, nice: int, memory_bytes: int) -> None:
         os.nice(nice)
     if memory_bytes:
         resource.setrlimit(resource.RLIMIT_AS, (memory_bytes, memory_bytes))
-    conn.send(("ready", describe_backends()))
+    shared = reply_buffer()
+    conn.send(("ready", describe_backends(), shared is not None))
+    if shared is not None:
+        reduction.send_handle(conn, shared, os.getppid())
     while True:
         try:
             job, request = conn.recv()
         except (EOFError, OSError):
             return
         try:
-            conn.send(("ok", JOBS[job](request)))
+            body = JOBS[job](request)
+            if shared is not None and len(body) > INLINE_BYTES:
+                write_reply(shared, body)
+                conn.send(("shared", len(body)))
+            else:
+                conn.send(("ok", body))
         except PlannerError as exc:
             conn.send(("error", *planner_error_fields(exc)))
         except BaseException as exc:  # noqa: BLE001 - a bug: the server answers 500 and logs it
