@@ -4,6 +4,8 @@ Scenarios (``--scenario``, default ``latency``; ``all`` runs every one), each ag
 servers it starts on loopback ports, with bounded request counts:
 
 - ``latency``: items 1 and 2 below;
+- ``cheap``: small allocations from one keep-alive client, req/s and p50 (with
+  ``--before DIR``, a server from that tree is timed in alternating batches);
 - ``load``: 1, 8 and 32 clients on 1 and 2 uvicorn workers, small allocations:
   throughput, p50, p99, errors; then the RSS of server + solver processes over
   1000 mixed requests;
@@ -14,13 +16,15 @@ servers it starts on loopback ports, with bounded request counts:
 - ``failures``: the issue's list, re-run: each check prints what happened.
 
 ``--python-path DIR`` runs the servers from another source tree (e.g. the code before
-a change, from ``git archive``), for before/after figures.
+a change, from ``git archive``), for before/after figures; ``--before DIR`` (latency,
+cheap) runs one server from that tree next to one from this tree, timed alternately.
 
 1. Latency of POST /v1/plans for the paper scenario (examples/paper.json, 8001
-   samples) from one client against a running ``rolling-contacts serve`` on a
-   loopback port, median over N calls (the full response body is read, not
-   parsed), next to the planner's own compute time ``planner.plan`` measured in
-   this process. Issue 4 asks for a median within 2x the compute time + 5 ms.
+   samples) in each format (JSON, npz, Arrow) from one client against a
+   ``rolling-contacts serve`` on a loopback port, median over N calls (the full
+   response body is read, not parsed), against ``planner.plan`` + ``encode_plan``
+   of the same format in this process, timed alternately with the requests.
+   Issue 13 asks for a ratio within 1.3x.
 2. JSON encoding of the resulting plan: ``dump_plan_json`` (orjson on the numpy
    columns) against pydantic's ``model_dump_json`` and FastAPI's
    ``jsonable_encoder`` + ``json.dumps``.
@@ -108,6 +112,16 @@ def start_server(port: int, env: dict[str, str] | None = None,
     raise SystemExit("bench_service: the server did not become ready")
 
 
+def _tree_cpu(proc) -> float:
+    """CPU seconds (user + system) of a process and its living children."""
+    total = 0.0
+    for p in [proc, *proc.children(recursive=True)]:
+        with contextlib.suppress(Exception):  # gone meanwhile
+            t = p.cpu_times()
+            total += t.user + t.system
+    return total
+
+
 def latency(args) -> None:
     """Items 1 and 2 of the module docstring."""
     from fastapi.encoders import jsonable_encoder
@@ -136,6 +150,10 @@ def latency(args) -> None:
                 PYTHON_PATH = kept
                 servers[label] = f"http://127.0.0.1:{port}"
         clients = {k: httpx.Client(base_url=u, timeout=60) for k, u in servers.items()}
+        import psutil
+
+        ps = {label: psutil.Process(proc.pid) for label, proc in zip(servers, procs)}
+        cpu: dict[tuple[str, str], list[float]] = {}
         formats = ["json", "npz", "arrow"]
         planner.plan(request)  # warm: imports, spline set-up
         times: dict[tuple[str, str], list[float]] = {}
@@ -163,9 +181,12 @@ def latency(args) -> None:
             order = ["local", *clients]
             for k in range(args.repeat):
                 for who in order[k % len(order):] + order[:k % len(order)]:
+                    c0 = time.process_time() + (_tree_cpu(ps[who]) if who in ps else 0.0)
                     t0 = time.perf_counter()
                     local() if who == "local" else call(clients[who])
                     times.setdefault((fmt, who), []).append(time.perf_counter() - t0)
+                    c1 = time.process_time() + (_tree_cpu(ps[who]) if who in ps else 0.0)
+                    cpu.setdefault((fmt, who), []).append(c1 - c0)
         for c in clients.values():
             c.close()
     finally:
@@ -183,6 +204,14 @@ def latency(args) -> None:
         last = med[(fmt, list(servers)[-1])] / local_t
         print(f"  {fmt:6s} {size[fmt] / 1e6:8.2f} {local_t * 1e3:14.2f}{row}  "
               f"{'ok' if last <= 1.3 else 'over the goal'}")
+    print("  CPU time per request (client + server + solver processes; mean), against the "
+          "in-process CPU time of plan + encode:")
+    for fmt in formats:
+        local_c = statistics.mean(cpu[(fmt, "local")])
+        row = "".join(f"   {s}: {statistics.mean(cpu[(fmt, s)]) * 1e3:.1f} ms "
+                      f"({statistics.mean(cpu[(fmt, s)]) / local_c:.2f}x)"
+                      for s in servers if (fmt, s) in cpu)
+        print(f"  {fmt:6s} in-process {local_c * 1e3:.1f} ms{row}")
     compute = _median_time(lambda: planner.plan(request), args.repeat)
     plan = planner.plan(request)
     print(f"  planner.plan alone: {compute * 1e3:.2f} ms")
@@ -504,7 +533,49 @@ def scenario_failures(args) -> None:
     srv.__exit__()
 
 
-SCENARIOS = {"load": scenario_load, "starvation": scenario_starvation,
+def scenario_cheap(args) -> None:
+    """Cheap requests from one keep-alive client: req/s and p50, alternately per server."""
+    global PYTHON_PATH
+    trees = [("this tree", PYTHON_PATH)]
+    if args.before:
+        trees.insert(0, ("before", args.before))
+    servers = {}
+    try:
+        for label, tree in trees:
+            PYTHON_PATH, kept = tree, PYTHON_PATH
+            servers[label] = Server({"ROLLING_CONTACTS_SMALL_QUEUE": "64"})
+            PYTHON_PATH = kept
+        lat: dict[str, list[float]] = {k: [] for k in servers}
+        wall = dict.fromkeys(servers, 0.0)
+        cpu = dict.fromkeys(servers, 0.0)  # CPU of the server process alone (not its solvers)
+
+        def server_cpu(srv: Server) -> float:
+            t = srv.ps.cpu_times()
+            return t.user + t.system
+
+        for srv in servers.values():
+            _load(srv.url, 1, 30, HOLD)  # warm
+        for k in range(args.batches):  # alternate batches of 50, so load drifts hit both
+            for label in (list(servers) if k % 2 == 0 else list(servers)[::-1]):
+                c0 = server_cpu(servers[label])
+                got, errors, seconds = _load(servers[label].url, 1, 50, HOLD)
+                cpu[label] += server_cpu(servers[label]) - c0
+                assert errors == 0
+                lat[label] += got
+                wall[label] += seconds
+    finally:
+        for srv in servers.values():
+            srv.__exit__()
+    print(f"small allocation (closed-form, 2 contacts), 1 keep-alive client, "
+          f"{args.batches} alternating batches of 50 per server")
+    for label in servers:
+        n = len(lat[label])
+        print(f"  {label:10s} {n / wall[label]:7.1f} req/s   p50 {_pct(lat[label], 50) * 1e3:6.2f} ms"
+              f"   p99 {_pct(lat[label], 99) * 1e3:6.2f} ms   server-process CPU "
+              f"{cpu[label] / n * 1e3:5.2f} ms/request")
+
+
+SCENARIOS = {"cheap": scenario_cheap, "load": scenario_load, "starvation": scenario_starvation,
              "abandonment": scenario_abandonment, "failures": scenario_failures}
 
 
@@ -519,6 +590,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--before", metavar="DIR",
                    help="latency: also run a server from this source tree (e.g. the code "
                         "before a change, from git archive), timed alternately with the other")
+    p.add_argument("--batches", type=int, default=6,
+                   help="cheap: batches of 50 requests per server (default 6)")
     p.add_argument("--victims", type=int, default=200,
                    help="starvation: small requests sent during the flood (default 200)")
     p.add_argument("--contacts", type=int, default=3000,

@@ -19,7 +19,7 @@ first of which is the one in ``message``.
 | 413 | ``too_many_contacts`` | allocation over ``ROLLING_CONTACTS_MAX_CONTACTS`` |
 | 413 | ``too_many_backends`` | comparison over ``ROLLING_CONTACTS_MAX_COMPARISON_BACKENDS`` |
 | 413 | ``too_costly`` | estimated work (samples x backend cost) over ``ROLLING_CONTACTS_MAX_COST`` |
-| 431 | (plain) | request line and headers over ``ROLLING_CONTACTS_MAX_HEADER_BYTES`` |
+| 431 | ``headers_too_large`` | request line and headers over ``ROLLING_CONTACTS_MAX_HEADER_BYTES`` |
 | 422 | ``invalid_input`` | a field is missing, of the wrong type, out of range, NaN or Infinity, ... |
 | 422 | ``malformed_json`` | the body is not JSON |
 | 422 | ``unknown_backend`` | backend unknown or not installed (the message names the installed ones) |
@@ -72,7 +72,7 @@ class ErrorBody(BaseModel):
         ...,
         description=(
             "Stable machine-readable code: not_found, method_not_allowed, request_timeout, "
-            "body_too_large, too_many_samples, too_many_contacts, too_many_backends, too_costly, "
+            "headers_too_large, body_too_large, too_many_samples, too_many_contacts, too_many_backends, too_costly, "
             "invalid_input, malformed_json, unknown_backend, solver_error, internal_error, "
             "not_ready, overloaded, solver_time_limit."
         ),
@@ -113,14 +113,20 @@ def clip(text: str | None, limit: int = MAX_ECHO) -> str | None:
     return f"{text[:limit]}... ({len(text)} characters)"
 
 
+def error_document(code: str, message: str, field: str | None = None,
+                   details: list[dict] | None = None) -> dict[str, Any]:
+    """Build the one error shape as a JSON-ready dict; strings from the request are clipped."""
+    details = [{**d, "field": clip(d.get("field")),
+                "message": clip(d.get("message"), MAX_MESSAGE)} for d in (details or [])[:20]]
+    return {"error": {"code": code, "message": clip(message, MAX_MESSAGE), "field": clip(field),
+                      "details": details}}
+
+
 def error_response(status: int, code: str, message: str, field: str | None = None,
                    details: list[dict] | None = None, headers: dict[str, str] | None = None
                    ) -> JSONResponse:
     """Build a response in the one error shape; strings from the request are clipped."""
-    details = [{**d, "field": clip(d.get("field")),
-                "message": clip(d.get("message"), MAX_MESSAGE)} for d in (details or [])[:20]]
-    body = {"error": {"code": code, "message": clip(message, MAX_MESSAGE), "field": clip(field),
-                      "details": details}}
+    body = error_document(code, message, field, details)
     if status >= 500 and status != 503 and status != 504:
         headers = {**(headers or {}), "Connection": "close"}
     return JSONResponse(body, status_code=status, headers=headers)

@@ -250,7 +250,7 @@ class Pool:
 
 
 def read_reply(fd: int | None, size: int) -> bytes:
-    """The first ``size`` bytes of a worker's reply buffer."""
+    """Read the first ``size`` bytes of a worker's reply buffer."""
     if fd is None:  # pragma: no cover - the worker only says "shared" when it has one
         raise WorkerDied("a shared reply from a solver process without a reply buffer")
     parts, done = [b""], 0

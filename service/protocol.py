@@ -6,7 +6,10 @@ or endlessly: such a connection would stay open for ever. This protocol starts
 a timer when a connection is made and when a request begins; if the request
 line and headers are not complete within ``header_timeout_s`` it answers 408
 and closes. Request line and headers larger than ``max_header_bytes`` get 431
-and the connection is closed. The body has its own timeout
+and the connection is closed. Both answers are in the service's error shape
+(:func:`service.errors.error_document`: codes ``request_timeout`` and
+``headers_too_large``) with the API's security headers; no request id, since
+no request was read. The body has its own timeout
 (:class:`service.middleware.BodyLimit`).
 
 Settings come from :func:`service.settings.env_settings` (the environment, as
@@ -16,17 +19,25 @@ in uvicorn's worker processes), or from :func:`protocol_for`.
 from __future__ import annotations
 
 import asyncio
+import json
 from typing import Any
 
 from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
 
+from service.errors import error_document
+from service.middleware import API_CSP, SECURITY_HEADERS
 from service.settings import Settings, env_settings
 
 
-def _plain(status: int, reason: str, text: str) -> bytes:
-    body = text.encode()
-    return (f"HTTP/1.1 {status} {reason}\r\ncontent-type: text/plain; charset=utf-8\r\n"
-            f"content-length: {len(body)}\r\nconnection: close\r\n\r\n").encode() + body
+def error_reply(status: int, reason: str, code: str, message: str) -> bytes:
+    """Build a whole HTTP/1.1 error answer in the service's error shape; it closes the connection."""
+    body = json.dumps(error_document(code, message, details=[
+        {"field": None, "type": code, "message": message}])).encode()
+    head = [f"HTTP/1.1 {status} {reason}", "content-type: application/json",
+            f"content-length: {len(body)}", "connection: close",
+            f"content-security-policy: {API_CSP}",
+            *(f"{k.decode()}: {v.decode()}" for k, v in SECURITY_HEADERS)]
+    return ("\r\n".join(head) + "\r\n\r\n").encode() + body
 
 
 class GuardedHttpToolsProtocol(HttpToolsProtocol):
@@ -56,9 +67,10 @@ class GuardedHttpToolsProtocol(HttpToolsProtocol):
     def _header_timed_out(self) -> None:
         self._header_timer = None
         if not self.transport.is_closing():
-            self.transport.write(_plain(
-                408, "Request Timeout",
-                f"request line and headers not received within {self._header_timeout:g} s"))
+            self.transport.write(error_reply(
+                408, "Request Timeout", "request_timeout",
+                f"request line and headers not received within {self._header_timeout:g} s "
+                "(ROLLING_CONTACTS_HEADER_TIMEOUT_S)"))
             self.transport.close()
 
     def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
@@ -102,8 +114,8 @@ class GuardedHttpToolsProtocol(HttpToolsProtocol):
         """Answer a parse error: 431 if it was the size limit, else uvicorn's 400."""
         if self._too_large:
             self._disarm()
-            self.transport.write(_plain(
-                431, "Request Header Fields Too Large",
+            self.transport.write(error_reply(
+                431, "Request Header Fields Too Large", "headers_too_large",
                 f"request line and headers over the limit of {self._max_header} bytes "
                 "(ROLLING_CONTACTS_MAX_HEADER_BYTES)"))
             self.transport.close()

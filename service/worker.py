@@ -29,13 +29,13 @@ from __future__ import annotations
 
 import ctypes
 import os
-from multiprocessing import reduction
 import resource
 import signal
 import sys
 import traceback
 from collections.abc import Callable
 from functools import partial
+from multiprocessing import reduction
 from multiprocessing.connection import Connection
 from typing import Any
 
@@ -80,7 +80,7 @@ JOBS: dict[str, Callable[[Any], bytes]] = {"plan": partial(_plan, "json"), "plan
 
 
 def reply_buffer() -> int | None:
-    """A file descriptor of a fresh anonymous memory file (Linux ``memfd``); None elsewhere."""
+    """Open a fresh anonymous memory file (Linux ``memfd``): its descriptor, None elsewhere."""
     create = getattr(os, "memfd_create", None)
     if create is None:  # pragma: no cover - not Linux
         return None

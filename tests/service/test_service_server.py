@@ -21,6 +21,7 @@ import psutil
 import pytest
 from tests_service_helpers import serve
 
+from service.errors import ErrorResponse
 from service.routes.examples import HOLD, PAPER_PLAN
 from tests.browser import dump_dom, screenshot
 
@@ -187,12 +188,25 @@ def _read_all(s: socket.socket) -> bytes:
         chunks.append(chunk)
 
 
+def _error_of(reply: bytes) -> tuple[dict[str, str], dict]:
+    """Headers (lower-case names) and the parsed error of a raw HTTP answer."""
+    head, _, body = reply.partition(b"\r\n\r\n")
+    lines = head.decode("latin-1").split("\r\n")[1:]
+    headers = {k.strip().lower(): v.strip() for k, _, v in (h.partition(":") for h in lines)}
+    assert int(headers["content-length"]) == len(body)
+    return headers, ErrorResponse.model_validate_json(body).model_dump()["error"]
+
+
 def test_slow_headers_get_408_and_the_connection_closed(server):
     url, _, _ = server
     with _raw(url) as s:
         s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n")  # ... and never the blank line
         reply = _read_all(s)  # returns once the server has closed the connection
     assert reply.startswith(b"HTTP/1.1 408"), reply[:200]
+    headers, err = _error_of(reply)  # the service's error shape, not uvicorn's plain text
+    assert headers["content-type"] == "application/json" and headers["connection"] == "close"
+    assert headers["x-content-type-options"] == "nosniff"
+    assert err["code"] == "request_timeout" and "HEADER_TIMEOUT_S" in err["message"]
 
 
 def test_oversized_headers_get_431(server):
@@ -201,7 +215,10 @@ def test_oversized_headers_get_431(server):
         s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Big: " + b"a" * 8000 + b"\r\n\r\n")
         reply = _read_all(s)
     assert reply.startswith(b"HTTP/1.1 431"), reply[:200]
-    assert b"4096" in reply
+    headers, err = _error_of(reply)
+    assert headers["content-type"] == "application/json"
+    assert err["code"] == "headers_too_large" and "4096 bytes" in err["message"]
+    assert err["details"][0]["type"] == "headers_too_large"
 
 
 def test_stalled_body_gets_408(server):
