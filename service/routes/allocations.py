@@ -11,7 +11,7 @@ from service.errors import SOLVE_RESPONSES
 from service.limits import admit_allocation
 from service.routes.examples import ALLOCATION_EXAMPLES
 from service.solve import pools_or_503, run_solve
-from service.strict import strict_json
+from service.strict import reuse_strict, strict_json
 
 router = APIRouter(prefix="/v1", tags=["allocations"])
 
@@ -30,7 +30,7 @@ router = APIRouter(prefix="/v1", tags=["allocations"])
 )
 async def create_allocation(
     request: Request,
-    body: Annotated[AllocationRequest, Body(openapi_examples=ALLOCATION_EXAMPLES)],
+    body: Annotated[AllocationRequest, reuse_strict(AllocationRequest), Body(openapi_examples=ALLOCATION_EXAMPLES)],
 ) -> Response:
     """Allocate minimum-norm contact forces that balance the wrench (Eqs. (29)-(30)).
 

@@ -11,7 +11,7 @@ from service.errors import SOLVE_RESPONSES
 from service.limits import admit_comparison
 from service.routes.examples import COMPARISON_EXAMPLES
 from service.solve import pools_or_503, run_solve
-from service.strict import strict_json
+from service.strict import reuse_strict, strict_json
 
 router = APIRouter(prefix="/v1", tags=["comparisons"])
 
@@ -29,7 +29,7 @@ router = APIRouter(prefix="/v1", tags=["comparisons"])
 )
 async def create_comparison(
     request: Request,
-    body: Annotated[ComparisonRequest, Body(openapi_examples=COMPARISON_EXAMPLES)],
+    body: Annotated[ComparisonRequest, reuse_strict(ComparisonRequest), Body(openapi_examples=COMPARISON_EXAMPLES)],
 ) -> Response:
     """Compare backends: the contact planning is done once, each solves the same problem."""
     pools_or_503(request)

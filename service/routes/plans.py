@@ -12,7 +12,7 @@ from service.errors import SOLVE_RESPONSES, ServiceError, responses
 from service.limits import admit_plan
 from service.routes.examples import PLAN_EXAMPLES
 from service.solve import pools_or_503, run_solve
-from service.strict import strict_json
+from service.strict import reuse_strict, strict_json
 
 router = APIRouter(prefix="/v1", tags=["plans"])
 
@@ -71,7 +71,7 @@ def negotiate(accept: str | None) -> str:
 )
 async def create_plan(
     request: Request,
-    body: Annotated[PlanRequest, Body(openapi_examples=PLAN_EXAMPLES)],
+    body: Annotated[PlanRequest, reuse_strict(PlanRequest), Body(openapi_examples=PLAN_EXAMPLES)],
 ) -> Response:
     """Plan contacts and forces along the trajectory.
 
