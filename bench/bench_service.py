@@ -4,6 +4,8 @@ Scenarios (``--scenario``, default ``latency``; ``all`` runs every one), each ag
 servers it starts on loopback ports, with bounded request counts:
 
 - ``latency``: items 1 and 2 below;
+- ``cheap``: small allocations from one keep-alive client, req/s and p50 (with
+  ``--before DIR``, a server from that tree is timed in alternating batches);
 - ``load``: 1, 8 and 32 clients on 1 and 2 uvicorn workers, small allocations:
   throughput, p50, p99, errors; then the RSS of server + solver processes over
   1000 mixed requests;
@@ -14,13 +16,15 @@ servers it starts on loopback ports, with bounded request counts:
 - ``failures``: the issue's list, re-run: each check prints what happened.
 
 ``--python-path DIR`` runs the servers from another source tree (e.g. the code before
-a change, from ``git archive``), for before/after figures.
+a change, from ``git archive``), for before/after figures; ``--before DIR`` (latency,
+cheap) runs one server from that tree next to one from this tree, timed alternately.
 
 1. Latency of POST /v1/plans for the paper scenario (examples/paper.json, 8001
-   samples) from one client against a running ``rolling-contacts serve`` on a
-   loopback port, median over N calls (the full response body is read, not
-   parsed), next to the planner's own compute time ``planner.plan`` measured in
-   this process. Issue 4 asks for a median within 2x the compute time + 5 ms.
+   samples) in each format (JSON, npz, Arrow) from one client against a
+   ``rolling-contacts serve`` on a loopback port, median over N calls (the full
+   response body is read, not parsed), against ``planner.plan`` + ``encode_plan``
+   of the same format in this process, timed alternately with the requests.
+   Issue 13 asks for a ratio within 1.3x.
 2. JSON encoding of the resulting plan: ``dump_plan_json`` (orjson on the numpy
    columns) against pydantic's ``model_dump_json`` and FastAPI's
    ``jsonable_encoder`` + ``json.dumps``.
@@ -63,17 +67,36 @@ def _free_port() -> int:
 
 PYTHON_PATH: str | None = None
 
+# An editable install's import hook comes before PYTHONPATH: this sitecustomize (imported
+# after the .pth files) drops it, so a server run with --python-path / --before really
+# imports that tree, in its solver processes too.
+_SHIM = """import sys
+sys.meta_path[:] = [f for f in sys.meta_path
+                    if not getattr(f, "__module__", "").startswith("__editable__")]
+"""
+
+
+def _shim() -> str:
+    import tempfile
+
+    d = Path(tempfile.gettempdir()) / "rolling-contacts-bench-shim"
+    d.mkdir(exist_ok=True)
+    (d / "sitecustomize.py").write_text(_SHIM)
+    return str(d)
+
 
 def start_server(port: int, env: dict[str, str] | None = None,
                  workers: int = 1, wait: bool = True) -> subprocess.Popen:
     exe = Path(sys.executable).parent / "rolling-contacts"
     full = {**os.environ, **(env or {})}
     if PYTHON_PATH:
-        full["PYTHONPATH"] = PYTHON_PATH
+        full["PYTHONPATH"] = os.pathsep.join([_shim(), PYTHON_PATH])
     proc = subprocess.Popen(
         [str(exe), "serve", "--port", str(port), "--log-level", "warning",
          "--workers", str(workers)],
         env=full, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
+        # the forkserver of the solver processes imports from its working directory first
+        cwd=PYTHON_PATH or ROOT,
     )
     deadline = time.monotonic() + (120 if wait else -1)
     if not wait:
@@ -89,58 +112,108 @@ def start_server(port: int, env: dict[str, str] | None = None,
     raise SystemExit("bench_service: the server did not become ready")
 
 
+def _tree_cpu(proc) -> float:
+    """CPU seconds (user + system) of a process and its living children."""
+    total = 0.0
+    for p in [proc, *proc.children(recursive=True)]:
+        with contextlib.suppress(Exception):  # gone meanwhile
+            t = p.cpu_times()
+            total += t.user + t.system
+    return total
+
+
 def latency(args) -> None:
     """Items 1 and 2 of the module docstring."""
     from fastapi.encoders import jsonable_encoder
 
     import planner
+    from planner.encoding import MEDIA_TYPES, encode_plan
     from planner.models import dump_plan_json
 
     request = json.loads((ROOT / "examples" / "paper.json").read_text())
     body = json.dumps(request).encode()
 
-    proc = None
-    url = args.url
-    if url is None:
-        port = _free_port()
-        proc = start_server(port)
-        url = f"http://127.0.0.1:{port}"
-    from planner.encoding import MEDIA_TYPES, encode_plan
-
-    formats = ["json", "npz", "arrow"]
-    http, size = {}, {}
+    servers: dict[str, str] = {}
+    procs = []
+    global PYTHON_PATH
     try:
-        with httpx.Client(base_url=url, timeout=60) as client:
-            for fmt in formats:
-                headers = {"content-type": "application/json", "accept": MEDIA_TYPES[fmt],
-                           "accept-encoding": "identity"}
+        if args.url is not None:
+            servers["server"] = args.url
+        else:
+            trees = [("this tree", PYTHON_PATH)]
+            if args.before:
+                trees.insert(0, ("before", args.before))
+            for label, tree in trees:
+                PYTHON_PATH, kept = tree, PYTHON_PATH
+                port = _free_port()
+                procs.append(start_server(port))
+                PYTHON_PATH = kept
+                servers[label] = f"http://127.0.0.1:{port}"
+        clients = {k: httpx.Client(base_url=u, timeout=60) for k, u in servers.items()}
+        import psutil
 
-                def call(headers=headers):
-                    r = client.post("/v1/plans", content=body, headers=headers)
-                    r.read()
-                    assert r.status_code == 200, r.text[:300]
-                    return r
+        ps = {label: psutil.Process(proc.pid) for label, proc in zip(servers, procs)}
+        cpu: dict[tuple[str, str], list[float]] = {}
+        formats = ["json", "npz", "arrow"]
+        planner.plan(request)  # warm: imports, spline set-up
+        times: dict[tuple[str, str], list[float]] = {}
+        size: dict[str, int] = {}
+        print(f"POST /v1/plans, paper scenario, one client, median of {args.repeat}; baseline: "
+              "planner.plan + encode in this process, timed alternately with each server's "
+              "request (goal: <= 1.3x)", flush=True)
+        for fmt in formats:
+            headers = {"content-type": "application/json", "accept": MEDIA_TYPES[fmt],
+                       "accept-encoding": "identity"}
 
-                size[fmt] = len(call().content)
-                for _ in range(3):  # warm the server's caches and the connection
-                    call()
-                http[fmt] = _median_time(call, args.repeat)
+            def call(client, headers=headers):
+                r = client.post("/v1/plans", content=body, headers=headers)
+                r.read()
+                assert r.status_code == 200, r.text[:300]
+                return r
+
+            def local(fmt=fmt):
+                return encode_plan(planner.plan(request), fmt)
+
+            for client in clients.values():  # warm the server's caches and the connection
+                size[fmt] = len(call(client).content)
+                for _ in range(2):
+                    call(client)
+            order = ["local", *clients]
+            for k in range(args.repeat):
+                for who in order[k % len(order):] + order[:k % len(order)]:
+                    c0 = time.process_time() + (_tree_cpu(ps[who]) if who in ps else 0.0)
+                    t0 = time.perf_counter()
+                    local() if who == "local" else call(clients[who])
+                    times.setdefault((fmt, who), []).append(time.perf_counter() - t0)
+                    c1 = time.process_time() + (_tree_cpu(ps[who]) if who in ps else 0.0)
+                    cpu.setdefault((fmt, who), []).append(c1 - c0)
+        for c in clients.values():
+            c.close()
     finally:
-        if proc is not None:
+        for proc in procs:
             proc.terminate()
             proc.wait(timeout=10)
 
-    planner.plan(request)  # warm: imports, spline set-up
+    med = {k: statistics.median(v) for k, v in times.items()}
+    head = "".join(f" {label + ' ms':>16s} {'ratio':>6s}" for label in servers)
+    print(f"  {'format':6s} {'reply MB':>8s} {'in-process ms':>14s}{head}")
+    for fmt in formats:
+        local_t = med[(fmt, "local")]
+        row = "".join(f" {med[(fmt, s)] * 1e3:16.2f} {med[(fmt, s)] / local_t:5.2f}x"
+                      for s in servers)
+        last = med[(fmt, list(servers)[-1])] / local_t
+        print(f"  {fmt:6s} {size[fmt] / 1e6:8.2f} {local_t * 1e3:14.2f}{row}  "
+              f"{'ok' if last <= 1.3 else 'over the goal'}")
+    print("  CPU time per request (client + server + solver processes; mean), against the "
+          "in-process CPU time of plan + encode:")
+    for fmt in formats:
+        local_c = statistics.mean(cpu[(fmt, "local")])
+        row = "".join(f"   {s}: {statistics.mean(cpu[(fmt, s)]) * 1e3:.1f} ms "
+                      f"({statistics.mean(cpu[(fmt, s)]) / local_c:.2f}x)"
+                      for s in servers if (fmt, s) in cpu)
+        print(f"  {fmt:6s} in-process {local_c * 1e3:.1f} ms{row}")
     compute = _median_time(lambda: planner.plan(request), args.repeat)
     plan = planner.plan(request)
-    print(f"POST /v1/plans, paper scenario ({len(plan.t)} samples), one client, median of "
-          f"{args.repeat}; baseline: planner.plan + encode in this process (goal: <= 1.3x)")
-    print(f"  {'format':6s} {'reply MB':>8s} {'HTTP ms':>8s} {'plan+encode ms':>15s} {'ratio':>6s}")
-    for fmt in formats:
-        local = _median_time(lambda f=fmt: encode_plan(planner.plan(request), f), args.repeat)
-        ratio = http[fmt] / local
-        print(f"  {fmt:6s} {size[fmt] / 1e6:8.2f} {http[fmt] * 1e3:8.2f} {local * 1e3:15.2f} "
-              f"{ratio:5.2f}x {'ok' if ratio <= 1.3 else 'over the goal'}")
     print(f"  planner.plan alone: {compute * 1e3:.2f} ms")
 
     fast = _median_time(lambda: dump_plan_json(plan), args.repeat)
@@ -152,7 +225,6 @@ def latency(args) -> None:
     print(f"  dump_plan_json (orjson, numpy)   {fast * 1e3:8.2f} ms")
     print(f"  model_dump_json (pydantic)       {pyd * 1e3:8.2f} ms   ({pyd / fast:5.1f}x slower)")
     print(f"  jsonable_encoder + json.dumps    {enc * 1e3:8.2f} ms   ({enc / fast:5.1f}x slower)")
-
 
 
 # ============================================================================ scenarios
@@ -461,7 +533,49 @@ def scenario_failures(args) -> None:
     srv.__exit__()
 
 
-SCENARIOS = {"load": scenario_load, "starvation": scenario_starvation,
+def scenario_cheap(args) -> None:
+    """Cheap requests from one keep-alive client: req/s and p50, alternately per server."""
+    global PYTHON_PATH
+    trees = [("this tree", PYTHON_PATH)]
+    if args.before:
+        trees.insert(0, ("before", args.before))
+    servers = {}
+    try:
+        for label, tree in trees:
+            PYTHON_PATH, kept = tree, PYTHON_PATH
+            servers[label] = Server({"ROLLING_CONTACTS_SMALL_QUEUE": "64"})
+            PYTHON_PATH = kept
+        lat: dict[str, list[float]] = {k: [] for k in servers}
+        wall = dict.fromkeys(servers, 0.0)
+        cpu = dict.fromkeys(servers, 0.0)  # CPU of the server process alone (not its solvers)
+
+        def server_cpu(srv: Server) -> float:
+            t = srv.ps.cpu_times()
+            return t.user + t.system
+
+        for srv in servers.values():
+            _load(srv.url, 1, 30, HOLD)  # warm
+        for k in range(args.batches):  # alternate batches of 50, so load drifts hit both
+            for label in (list(servers) if k % 2 == 0 else list(servers)[::-1]):
+                c0 = server_cpu(servers[label])
+                got, errors, seconds = _load(servers[label].url, 1, 50, HOLD)
+                cpu[label] += server_cpu(servers[label]) - c0
+                assert errors == 0
+                lat[label] += got
+                wall[label] += seconds
+    finally:
+        for srv in servers.values():
+            srv.__exit__()
+    print(f"small allocation (closed-form, 2 contacts), 1 keep-alive client, "
+          f"{args.batches} alternating batches of 50 per server")
+    for label in servers:
+        n = len(lat[label])
+        print(f"  {label:10s} {n / wall[label]:7.1f} req/s   p50 {_pct(lat[label], 50) * 1e3:6.2f} ms"
+              f"   p99 {_pct(lat[label], 99) * 1e3:6.2f} ms   server-process CPU "
+              f"{cpu[label] / n * 1e3:5.2f} ms/request")
+
+
+SCENARIOS = {"cheap": scenario_cheap, "load": scenario_load, "starvation": scenario_starvation,
              "abandonment": scenario_abandonment, "failures": scenario_failures}
 
 
@@ -473,6 +587,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenario", default="latency",
                    choices=["latency", "all", *SCENARIOS], help="what to measure")
     p.add_argument("--python-path", help="run the servers from this source tree")
+    p.add_argument("--before", metavar="DIR",
+                   help="latency: also run a server from this source tree (e.g. the code "
+                        "before a change, from git archive), timed alternately with the other")
+    p.add_argument("--batches", type=int, default=6,
+                   help="cheap: batches of 50 requests per server (default 6)")
     p.add_argument("--victims", type=int, default=200,
                    help="starvation: small requests sent during the flood (default 200)")
     p.add_argument("--contacts", type=int, default=3000,
