@@ -61,5 +61,11 @@ mutate: $(STAMP)
 	$(BIN)/mutmut run --max-children 2
 	$(BIN)/python -m bench.mutation_report
 
+# The controller's physics modules ([tool.mutmut.controller], bench/mutate_controller.py):
+# a fresh run, one child (about an hour), then the kill rates and survivors.
+.PHONY: mutate-controller
+mutate-controller: $(STAMP)
+	$(BIN)/python -m bench.mutate_controller run --max-children $(or $(MUTATE_CHILDREN),1)
+
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis out mutants

@@ -1,0 +1,65 @@
+"""Suite-wide hooks. Only one, and it acts only under mutmut (``make mutate-controller``).
+
+mutmut 3 switches mutants at call time in children forked from a process that has
+already run tests. The controller compiles its CasADi models once and caches them at
+module level, and a compiled model never calls back into Python: a child would test the
+parent's unmutated model. Under mutmut (``MUTANT_UNDER_TEST`` set) the caches are
+dropped before every test of the stats pass and once at the start of each mutant's
+child, before any fixture is built; test modules that compiled a model at import time
+are imported afresh in each child. See :mod:`bench.mutate_controller`.
+"""
+
+from __future__ import annotations
+
+import inspect
+import os
+import sys
+
+import pytest
+
+_LAST: list = [None]  # (pid, mutant) the caches were last dropped for
+
+
+def _drop_compiled_models() -> None:
+    """Empty every module-level cache of compiled CasADi models in ``controller``."""
+    import casadi as ca
+
+    def compiled(v) -> bool:
+        if isinstance(v, tuple | list):
+            return any(compiled(x) for x in v)
+        return isinstance(v, ca.Function) or type(v).__name__ == "FastFunction"
+
+    for name, mod in list(sys.modules.items()):
+        if not name.startswith("controller.") or mod is None:
+            continue
+        for attr, v in list(vars(mod).items()):
+            if hasattr(v, "cache_clear"):  # functools caches
+                v.cache_clear()
+            elif isinstance(v, dict) and v and attr.startswith("_") and any(
+                    compiled(x) for x in v.values()):
+                v.clear()
+            elif isinstance(v, ca.Function) and attr.startswith("_") and (
+                    f"{attr} is None" in inspect.getsource(mod)):
+                setattr(mod, attr, None)  # lazily built: `if _X is None: _X = ...`
+
+
+def pytest_sessionstart(session) -> None:
+    """In a mutant's child, import the test modules afresh (they may hold models)."""
+    mutant = os.environ.get("MUTANT_UNDER_TEST", "")
+    if mutant and mutant not in ("stats", "fail", "list_all_tests", "mutant_generation"):
+        _drop_compiled_models()
+        _LAST[0] = (os.getpid(), mutant)
+        for name in [n for n, m in sys.modules.items()
+                     if n.split(".")[-1].startswith("test_")
+                     and "tests" in str(getattr(m, "__file__", "") or "")]:
+            del sys.modules[name]
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_setup(item) -> None:
+    mutant = os.environ.get("MUTANT_UNDER_TEST", "")
+    if not mutant:
+        return
+    if mutant in ("stats", "fail") or _LAST[0] != (os.getpid(), mutant):
+        _drop_compiled_models()
+        _LAST[0] = (os.getpid(), mutant)
