@@ -50,6 +50,8 @@ from pathlib import Path
 from typing import Any
 
 SECTION = "controller"
+#: Mutants whose first verdict is known (re-run with --rerun): their new tests go first.
+RERUN: set[str] = set()
 
 
 def merged_config(path: Path = Path("pyproject.toml")) -> dict[str, Any]:
@@ -84,50 +86,110 @@ def _filter_mutants(rerun: bool) -> None:
             if rerun and result in (0, 33):  # survived, or no test covered it
                 m.exit_code_by_key[key] = None
                 result = None
+                RERUN.add(key)
             keep.append((m, key, result))
         return keep, by_path
 
     mm.collect_source_file_mutation_data = collect
+    if rerun:
+        # Tests were only *added* since the run: every kill still stands, and mutmut's
+        # incremental stats map the new tests. So a longer test selection must not reset
+        # all results (as mutmut does for any change of the selection).
+        from mutmut.configuration import config
+        from mutmut.state import state
+
+        invalidate = mm._apply_config_change_invalidation
+
+        def keep_kills(*args, **kwargs):
+            old = state().old_config_fingerprint
+            if old:
+                old["test_selection"] = config().config_fingerprint()["test_selection"]
+            return invalidate(*args, **kwargs)
+
+        mm._apply_config_change_invalidation = keep_kills
 
 
-def report(root: str = "mutants") -> int:
-    """Kill rate per module and per function over the selected mutants, and the survivors."""
+def _before_verdicts(root: Path, table: dict[str, Any], after: dict[str, str]) -> dict[str, str]:
+    """Each mutant's verdict under the tests that existed before ``new_tests`` were added.
+
+    From ``before.json`` (the exit codes of a run without them, if one was stopped and
+    snapshotted there) or else from the logged first failing test: tests run older first,
+    so a mutant whose first failure is in a new file survived the older tests.
+    """
     from mutmut.stats import status_by_exit_code
 
+    new = tuple(table.get("new_tests", []))
+    snap_path = root / "before.json"
+    snap = json.loads(snap_path.read_text()) if snap_path.exists() else {}
+    killers: dict[str, str] = {}
+    log = root / "mutmut-killers.jsonl"
+    for line in log.read_text().splitlines() if log.exists() else []:
+        rec = json.loads(line)
+        killers.setdefault(rec["mutant"], rec["test"])
+    stats = json.loads((root / "mutmut-stats.json").read_text())["tests_by_mangled_function_name"]
+    out = {}
+    for key, status in after.items():
+        if snap.get(key) is not None:
+            out[key] = status_by_exit_code[snap[key]]
+            continue
+        covering = stats.get(re.sub(r"__mutmut_\d+$", "", key), [])
+        old = [t for t in covering if not t.split("::")[0].endswith(new)]
+        if not old:
+            out[key] = "no tests"
+        elif status == "killed" and key in killers:
+            out[key] = "survived" if killers[key].split("::")[0].endswith(new) else "killed"
+        elif status == "killed":  # killed without a logged failure (crash, timeout)
+            out[key] = "killed"
+        else:
+            out[key] = status
+    return out
+
+
+def report(root_dir: str = "mutants") -> int:
+    """Kill rate per module and per function, before and after ``new_tests``; survivors."""
+    from mutmut.stats import status_by_exit_code
+
+    root = Path(root_dir)
     table = merged_config()
-    by_module: dict[str, Counter[str]] = defaultdict(Counter)
-    by_function: dict[tuple[str, str], Counter[str]] = defaultdict(Counter)
-    survivors = []
-    for meta in sorted(Path(root).rglob("*.py.meta")):
+    after: dict[str, str] = {}
+    for meta in sorted(root.rglob("*.py.meta")):
         for key, code in json.loads(meta.read_text())["exit_code_by_key"].items():
-            if not selected(key, table):
-                continue
-            status = status_by_exit_code[code]
-            mod, _, rest = key.partition(".x")
-            func = re.sub(r"__mutmut_\d+$", "", rest.lstrip("_ǁ")).replace("ǁ", ".")
-            by_module[mod][status] += 1
-            by_function[(mod, func)][status] += 1
-            if status == "survived":
-                survivors.append(key)
+            if selected(key, table):
+                after[key] = status_by_exit_code[code]
+    before = _before_verdicts(root, table, after)
+
+    def module_function(key: str) -> tuple[str, str]:
+        mod, _, rest = key.partition(".x")
+        return mod, re.sub(r"__mutmut_\d+$", "", rest.lstrip("_ǁ")).replace("ǁ", ".")
 
     def rate(c: Counter[str]) -> str:
         judged = c["killed"] + c["survived"]
         if not judged:
-            return "     -           "
+            return f"{'-':>17s}"
         return f"{c['killed']:4d}/{judged:<4d} {100 * c['killed'] / judged:5.1f}%"
 
-    print(f"sample: every {table.get('sample_every', 1)}th mutant of the physics functions")
-    print(f"{'module':28s} killed/judged  rate   no tests  other")
-    total: Counter[str] = Counter()
-    for mod, c in sorted(by_module.items()):
-        total += c
-        other = sum(v for k, v in c.items() if k not in ("killed", "survived", "no tests"))
-        print(f"{mod:28s} {rate(c)}   {c['no tests']:5d}  {other:5d}")
-    print(f"{'all':28s} {rate(total)}   {total['no tests']:5d}")
-    print("\nper function")
-    for (mod, func), c in sorted(by_function.items()):
-        print(f"  {mod}.{func:40s} {rate(c)}   {c['no tests']}")
-    print(f"\n{len(survivors)} survivors")
+    print(f"sample: every {table.get('sample_every', 1)}th mutant of the physics functions; "
+          f"before = without {', '.join(table.get('new_tests', [])) or '(nothing)'}")
+    print(f"{'module':26s} {'before':>17s} {'no tests':>8s}   {'after':>17s} {'no tests':>8s}"
+          "  not run")
+    groups: dict[str, tuple[Counter[str], Counter[str]]] = defaultdict(
+        lambda: (Counter(), Counter()))
+    funcs: dict[str, tuple[Counter[str], Counter[str]]] = defaultdict(
+        lambda: (Counter(), Counter()))
+    for key, status in after.items():
+        mod, func = module_function(key)
+        for g in (groups[mod], groups["all"], funcs[f"{mod}.{func}"]):
+            g[0][before[key]] += 1
+            g[1][status] += 1
+    for mod in sorted(groups, key=lambda m: (m == "all", m)):
+        b, a = groups[mod]
+        print(f"{mod:26s} {rate(b)} {b['no tests']:8d}   {rate(a)} {a['no tests']:8d}"
+              f"  {a['not checked']:7d}")
+    print("\nper function (before -> after)")
+    for name, (b, a) in sorted(funcs.items()):
+        print(f"  {name:52s} {rate(b)} -> {rate(a)}")
+    survivors = [k for k, v in after.items() if v == "survived"]
+    print(f"\n{len(survivors)} survivors after")
     for key in survivors:
         print(f"  {key}")
     return 0
@@ -169,6 +231,37 @@ def _widen_to_files() -> None:
     mm.collect_or_load_stats = collect_then_widen
 
 
+def _cheap_tests_first() -> None:
+    """Give each mutant's child its tests in ``test_order`` (file rank, then duration).
+
+    The child stops at the first failure (-x), so model checks go before the files that
+    run closed-loop simulations. The files in ``new_tests`` (tests added since the
+    "before" run) go last, so the first failing test, which tests/conftest.py logs, says
+    whether the older tests alone kill the mutant; for mutants re-run with --rerun (whose
+    older verdict is known) they go first.
+    """
+    from mutmut.state import state
+    from mutmut.workers import isolation
+
+    table = merged_config()
+    order, new = table.get("test_order", []), table.get("new_tests", [])
+
+    def key(test: str, new_first: bool) -> tuple[int, int, float]:
+        path = test.split("::")[0]
+        rank = next((i for i, f in enumerate(order) if path.endswith(f)), len(order))
+        is_new = any(path.endswith(f) for f in new)
+        return (not is_new) if new_first else is_new, rank, state().duration_by_test.get(test, 0.0)
+
+    for cls in (isolation.ForkRunner, isolation.ForkServerRunner):
+        original = cls.submit
+
+        def submit(self, mutant_name, tests, *args, _original=original, **kwargs):
+            tests = sorted(tests, key=lambda t: key(t, mutant_name in RERUN))
+            return _original(self, mutant_name, tests, *args, **kwargs)
+
+        cls.submit = submit
+
+
 def main(argv: list[str]) -> int:
     """Run mutmut (default: a fresh ``run --max-children 1``) and print the report."""
     if argv[:1] == ["report"]:
@@ -182,6 +275,7 @@ def main(argv: list[str]) -> int:
     _install_config()
     _widen_to_files()
     _filter_mutants(rerun)
+    _cheap_tests_first()
     import mutmut.__main__ as mm
 
     try:

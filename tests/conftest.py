@@ -43,9 +43,16 @@ def _drop_compiled_models() -> None:
                 setattr(mod, attr, None)  # lazily built: `if _X is None: _X = ...`
 
 
+def _mutant() -> str:
+    """The active mutant ('' outside mutmut; MUTMUT_KEEP_COMPILED=1 shows what goes wrong)."""
+    if os.environ.get("MUTMUT_KEEP_COMPILED") == "1":
+        return ""
+    return os.environ.get("MUTANT_UNDER_TEST", "")
+
+
 def pytest_sessionstart(session) -> None:
     """In a mutant's child, import the test modules afresh (they may hold models)."""
-    mutant = os.environ.get("MUTANT_UNDER_TEST", "")
+    mutant = _mutant()
     if mutant and mutant not in ("stats", "fail", "list_all_tests", "mutant_generation"):
         _drop_compiled_models()
         _LAST[0] = (os.getpid(), mutant)
@@ -57,9 +64,23 @@ def pytest_sessionstart(session) -> None:
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_runtest_setup(item) -> None:
-    mutant = os.environ.get("MUTANT_UNDER_TEST", "")
+    mutant = _mutant()
     if not mutant:
         return
     if mutant in ("stats", "fail") or _LAST[0] != (os.getpid(), mutant):
         _drop_compiled_models()
         _LAST[0] = (os.getpid(), mutant)
+
+
+def pytest_runtest_logreport(report) -> None:
+    """Under mutmut, log the test that killed a mutant (``mutants/mutmut-killers.jsonl``).
+
+    With the older tests first and -x, the first failing test tells whether the tests
+    that existed before a change already killed the mutant (the "before" verdict).
+    """
+    mutant = _mutant()
+    if report.failed and mutant and mutant not in ("stats", "fail", "list_all_tests"):
+        import json
+
+        with open("mutmut-killers.jsonl", "a") as out:
+            out.write(json.dumps({"mutant": mutant, "test": report.nodeid}) + "\n")

@@ -121,8 +121,8 @@ def test_feedback_places_the_poles_of_its_characteristic_polynomials(feedforward
     zeta, zd, tau, _c, model = _point(24)
     _, k2, k1, k0 = np.poly([-6.0] * 3)
     kf = np.poly([-4.0])[1]  # s + 4
-    ctrl = NonlinearController(model, position_pole=-6.0, force_pole=-4.0,
-                               feedforward_phi=feedforward_phi)
+    paper = {} if not feedforward_phi else {"feedforward_phi": True}  # off by default
+    ctrl = NonlinearController(model, position_pole=-6.0, force_pole=-4.0, **paper)
     rng = np.random.default_rng(3)
     zeta_d = zeta + rng.normal(size=5) * 0.01 + np.r_[0, 0, 2 * np.pi, -2 * np.pi, 0]
     ref = Reference(zeta_d, rng.normal(size=5), rng.normal(size=5), rng.normal(size=5),
@@ -142,8 +142,10 @@ def test_feedback_places_the_poles_of_its_characteristic_polynomials(feedforward
     T = model.terms(zeta, zd)
     assert out.condition == pytest.approx(np.linalg.cond(np.vstack([T.g, T.e12 @ T.b])),
                                           rel=1e-6)
-    with pytest.raises(DecouplingError):
-        NonlinearController(model, max_condition=out.condition * (1 - 1e-6))(zeta, zd, tau, ref)
+    with pytest.raises(DecouplingError, match=r"at t = 0\.250 s") as err:
+        NonlinearController(model, max_condition=out.condition * (1 - 1e-6))(zeta, zd, tau, ref,
+                                                                             t=0.25)
+    assert err.value.t == 0.25 and err.value.condition == pytest.approx(out.condition)
     NonlinearController(model, max_condition=out.condition * (1 + 1e-6))(zeta, zd, tau, ref)
 
 
@@ -350,3 +352,27 @@ def test_tactile_pose_error_is_the_estimate_from_shifted_contacts():
     enc = Sensors(np.random.default_rng(0), 0.11, backlash=0.02)
     tau = np.array([1.0, -2.0, 0.0, 3.0, -0.1, 0.5])
     np.testing.assert_allclose(enc.encoders(q[:6], tau), q[:6] + 0.01 * np.sign(tau), atol=1e-15)
+
+
+def test_reference_of_a_three_sample_plan_is_exact_for_a_quadratic():
+    """Three samples: the splines drop to degree 2 and still reproduce a quadratic plan; a
+    constant f_cc^d and wrench have rates exactly zero."""
+    t = np.array([0.0, 0.5, 1.0])
+    x, xd, xdd = 0.1 + 0.2 * t - 0.3 * t**2, 0.2 - 0.6 * t, np.full(3, -0.6)
+    plan = {"t": t, "pose": np.column_stack([x, 2 * x, -x]),
+            "pose_dot": np.column_stack([xd, 2 * xd, -xd]),
+            "pose_ddot": np.column_stack([xdd, 2 * xdd, -xdd]), "pose_dddot": np.zeros((3, 3)),
+            "phi1": x, "phi2": 3 - x, "phi1_dot": xd, "phi2_dot": -xd, "phi1_ddot": xdd,
+            "phi2_ddot": -xdd, "f_cc_desired": np.full(3, 9.0),
+            "external_wrench": np.tile([0.1, -0.2, 0.01], (3, 1)),
+            "tau1": np.column_stack([t**2, t, 0 * t]), "tau2": np.zeros((3, 3))}
+    at = np.array([0.1, 0.45, 0.8])
+    tab = reference_table(plan, at)
+    xa = 0.1 + 0.2 * at - 0.3 * at**2
+    np.testing.assert_allclose(tab.zeta, np.column_stack([xa, 2 * xa, -xa, xa, 3 - xa]),
+                               atol=1e-12)
+    np.testing.assert_allclose(tab.zeta_ddot[:, 0], -0.6, atol=1e-12)
+    np.testing.assert_allclose(tab.tau1[:, 0], at**2, atol=1e-12)
+    np.testing.assert_array_equal(tab.f_cc_d_dot, 0.0)
+    np.testing.assert_array_equal(tab.wrench_dot, 0.0)
+    np.testing.assert_array_equal(tab.f_cc_d, 9.0)
