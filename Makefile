@@ -62,7 +62,7 @@ mutate: $(STAMP)
 	$(BIN)/python -m bench.mutation_report
 
 # The controller's physics modules ([tool.mutmut.controller], bench/mutate_controller.py):
-# a fresh run, one child (about an hour), then the kill rates and survivors.
+# a fresh run, one child, then the kill rates before/after the new tests and the survivors.
 .PHONY: mutate-controller
 mutate-controller: $(STAMP)
 	$(BIN)/python -m bench.mutate_controller run --max-children $(or $(MUTATE_CHILDREN),1)

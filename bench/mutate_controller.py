@@ -256,8 +256,16 @@ def _cheap_tests_first() -> None:
         original = cls.submit
 
         def submit(self, mutant_name, tests, *args, _original=original, **kwargs):
+            # mutmut's forked child sorts its tests by state().duration_by_test: hand it
+            # ranks in our order instead (the parent gets the real durations back)
             tests = sorted(tests, key=lambda t: key(t, mutant_name in RERUN))
-            return _original(self, mutant_name, tests, *args, **kwargs)
+            durations = state().duration_by_test
+            saved = {t: durations[t] for t in tests if t in durations}
+            durations.update({t: float(i) for i, t in enumerate(tests)})
+            try:
+                return _original(self, mutant_name, tests, *args, **kwargs)
+            finally:
+                durations.update(saved)
 
         cls.submit = submit
 
