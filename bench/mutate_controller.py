@@ -10,13 +10,20 @@ the two sets live side by side in one file::
     python -m bench.mutate_controller --keep --rerun  # re-run the survivors (new tests)
     python -m bench.mutate_controller show NAME       # any mutmut command, same config
     python -m bench.mutate_controller report          # the report of the last run
+    python -m bench.mutate_controller hand NAME TESTS # apply NAME to a scratch copy, run TESTS
 
 Which mutants. ``physics_functions`` lists the functions that hold physics formulas
 (the rest of these modules is event bookkeeping, labels, input checks and cache glue),
 and ``sample_every = K`` runs the mutants whose name hashes (CRC-32) to 0 modulo K: a
 fixed, reproducible sample of every K-th physics mutant, the same before and after, so
-that a run fits in about half an hour on one shared core. ``sample_every = 1`` runs
-them all.
+that a run fits in 10-30 minutes on one shared core. ``sample_every = 1`` runs them all.
+
+Before and after. The tests listed in ``new_tests`` run last in every mutant's child
+(which stops at the first failure), and tests/conftest.py logs that first failure, so one
+run gives both kill rates: a mutant first failed by a new test survived the older tests.
+``mutants/before.json`` (exit codes of a run without the new tests), when present, takes
+precedence. ``MUTMUT_KEEP_COMPILED=1`` switches the conftest hook below off, to show the
+false survivors it prevents.
 
 Compiled CasADi models and mutmut. mutmut 3 runs every mutant in a child forked from
 its main process and switches mutants at *call* time through trampolines. The
@@ -195,6 +202,37 @@ def report(root_dir: str = "mutants") -> int:
     return 0
 
 
+def hand(name: str, *pytest_args: str) -> int:
+    """Apply one mutant by hand to a scratch copy of the sources and run pytest there.
+
+    The check of a verdict without mutmut (no trampolines, no fork, no cached models):
+    exit 0 means every test passed (the mutant survives them), 1 that one failed.
+    """
+    import subprocess
+    import tempfile
+
+    from mutmut.__main__ import find_mutant, get_diff_for_mutant
+
+    _install_config()
+    diff = get_diff_for_mutant(name, path=find_mutant(name).path).splitlines()
+    path = diff[0].split()[1]
+    old = "".join(line[1:] + "\n" for line in diff[3:] if line.startswith("-"))
+    new = "".join(line[1:] + "\n" for line in diff[3:] if line.startswith("+"))
+    with tempfile.TemporaryDirectory() as tmp:
+        for d in ("controller", "planner", "service", "examples", "tests"):
+            shutil.copytree(d, Path(tmp) / d, ignore=shutil.ignore_patterns("__pycache__"))
+        shutil.copy("pyproject.toml", tmp)
+        src = (Path(tmp) / path).read_text()
+        if src.count(old) != 1:
+            raise SystemExit(f"{name}: the mutated lines are not unique in {path}")
+        (Path(tmp) / path).write_text(src.replace(old, new))
+        print(f"{name} applied to {path}:\n{new}", flush=True)
+        rc = subprocess.call([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:randomly",
+                              "-p", "no:cacheprovider", *pytest_args], cwd=tmp)
+    print("survived these tests" if rc == 0 else "killed" if rc == 1 else f"pytest exit {rc}")
+    return rc
+
+
 def _install_config() -> None:
     """Make mutmut read the merged table instead of pyproject's [tool.mutmut]."""
     import mutmut.configuration as conf
@@ -274,6 +312,8 @@ def main(argv: list[str]) -> int:
     """Run mutmut (default: a fresh ``run --max-children 1``) and print the report."""
     if argv[:1] == ["report"]:
         return report(*argv[1:])
+    if argv[:1] == ["hand"]:
+        return hand(*argv[1:])
     keep, rerun = "--keep" in argv, "--rerun" in argv
     argv = [a for a in argv if a not in ("--keep", "--rerun")]
     if not argv:
