@@ -36,6 +36,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.bench_cold_start
 	$(BIN)/python -m bench.bench_planner
 	$(BIN)/python -m bench.bench_backends
+	$(BIN)/python -m bench.bench_scaling
 	$(BIN)/python -m bench.bench_simulate
 	$(BIN)/python -m bench.bench_service
 	$(BIN)/python -m bench.bench_encoding

@@ -1,11 +1,17 @@
-"""``batched:osqp`` and ``batched:clarabel``: all samples as one sparse block problem.
+"""``batched:osqp`` and ``batched:clarabel``: samples stacked into sparse block problems.
 
-The N per-sample problems share no variables, so the stacked problem is block
-diagonal. It is assembled with vectorised index arithmetic (row = i m + r,
-column = i n + c for block i), never a Python loop over samples. A block that
-is infeasible makes the whole stack infeasible; the stack is then bisected
-until the infeasible samples are isolated, so the cost is O(k log N) extra
-solves for k infeasible samples.
+The N per-sample problems share no variables, so a stack of them is block
+diagonal. The samples are solved in stacks of ``chunk_size`` (default
+:data:`CHUNK_SIZE`) consecutive samples, each one solver problem, so the work and
+memory per sample stay flat from 10^3 to 10^6 samples (issue 13, goal 4;
+``bench/bench_scaling.py``); ``chunk_size=None`` stacks every sample into one
+problem, as before chunking. Each stack's CSC matrix is written directly from the
+(N, r, n) blocks with vectorised index arithmetic (row = i r + k, column = i n + j
+for block i), never a Python loop over samples. A block that is infeasible makes
+its whole stack infeasible; the stack is then bisected until the infeasible
+samples are isolated, so the cost is O(k log C) extra solves for k infeasible
+samples in stacks of C. Statuses are kept as small integer codes (indices into
+:data:`planner.status.Status`) and turned into strings once, at the end.
 """
 
 from __future__ import annotations
@@ -19,25 +25,58 @@ import scipy.sparse as sp
 from planner.backends import clarabel_, osqp_
 from planner.backends.base import Backend, Capabilities, accuracy_status, linear_cost
 from planner.force_problem import ForceProblem
-from planner.force_solution import ForceSolution, status_array
+from planner.force_solution import ForceSolution
 from planner.models import BackendOptions
-from planner.status import Status
+from planner.status import STATUS_DTYPE, Status
 
 # One stacked solve: (x or None, status, iterations, build time [s], solve time [s]).
 StackResult = tuple[np.ndarray | None, Status, int, float, float]
 
+CHUNK_SIZE = 512  # samples per stacked solve (bench/bench_scaling.py)
 
-def block_diag(M: np.ndarray) -> sp.csc_matrix:
-    """Block-diagonal sparse matrix of the stack M (N, r, c)."""
-    N, r, c = M.shape
-    rows = (np.arange(N)[:, None, None] * r + np.arange(r)[None, :, None]) + np.zeros((1, 1, c), int)
-    cols = (np.arange(N)[:, None, None] * c + np.arange(c)[None, None, :]) + np.zeros((1, r, 1), int)
-    nz = M != 0
-    return sp.csc_matrix((M[nz], (rows[nz], cols[nz])), shape=(N * r, N * c))
+_STATUSES = list(Status)
+_CODE = {s: i for i, s in enumerate(_STATUSES)}
+_NAMES = np.array([s.value for s in _STATUSES], dtype=STATUS_DTYPE)
+
+
+def stacked_csc(blocks: list[np.ndarray]) -> sp.csc_matrix:
+    """Return the vertical stack of the block-diagonal matrices of ``blocks``, canonical CSC.
+
+    ``blocks[b]`` is (N, r_b, c): block-diagonal matrix b has rows i r_b + k (offset by
+    the rows of the matrices above it) and columns i c + j. Zeros are dropped. The
+    result equals ``scipy.sparse.vstack([block_diag(B) for B in blocks])`` entry for
+    entry, written in column order without a sort.
+    """
+    N, _, c = blocks[0].shape
+    rows_per = [B.shape[1] for B in blocks]
+    M = np.concatenate(blocks, axis=1) if len(blocks) > 1 else blocks[0]  # (N, R, c)
+    offsets = np.cumsum([0] + [N * r for r in rows_per[:-1]])
+    # row index of entry k of block i: offset of its matrix + i r_b + (k - first row of b)
+    local = np.concatenate([off + np.arange(r) for off, r in zip(offsets, rows_per, strict=True)])
+    start = np.concatenate([np.full(r, r) for r in rows_per])  # r_b for each stacked row k
+    Mt = M.transpose(0, 2, 1)  # (N, c, R): column-major within each block
+    nz = Mt != 0
+    rows = (np.arange(N)[:, None, None] * start[None, None, :] + local[None, None, :])
+    rows = np.broadcast_to(rows, Mt.shape)[nz]
+    indptr = np.zeros(N * c + 1, dtype=np.int64)
+    np.cumsum(nz.sum(axis=2).ravel(), out=indptr[1:])
+    shape = (N * sum(rows_per), N * c)
+    return sp.csc_matrix((Mt[nz], rows, indptr), shape=shape)
 
 
 class _Batched(Backend):
-    """Solve the block-diagonal stack, bisecting it around samples that spoil it."""
+    """Solve stacks of ``chunk_size`` samples, bisecting a stack around samples that spoil it.
+
+    Parameters
+    ----------
+    chunk_size : int or None
+        Samples per stacked solve; None stacks all of them into one problem.
+    """
+
+    def __init__(self, chunk_size: int | None = CHUNK_SIZE) -> None:
+        if chunk_size is not None and chunk_size < 1:
+            raise ValueError(f"chunk_size must be positive or None, got {chunk_size}")
+        self.chunk_size = chunk_size
 
     def _solve_stack(self, problem: ForceProblem, options: BackendOptions) -> StackResult:
         raise NotImplementedError
@@ -45,38 +84,44 @@ class _Batched(Backend):
     def _solve(self, problem: ForceProblem, options: BackendOptions) -> ForceSolution:
         N, n = problem.size, problem.n
         out = np.full((N, n), np.nan)
-        status: list[Status | None] = [None] * N
+        codes = np.full(N, _CODE[Status.failed], dtype=np.int8)  # unset: failed
         iters = np.zeros(N, dtype=int)
-        times = {"build": 0.0, "solve": 0.0}
+        times = [0.0, 0.0]
+        tol = self.tol(options)
+        optimal = Status.optimal.value
 
-        def run(idx: np.ndarray) -> None:
-            sub = problem.subset(idx)
+        def run(lo: int, hi: int) -> None:
+            sub = problem.subset(slice(lo, hi))
             x, st, it, tb, ts = self._solve_stack(sub, options)
-            times["build"] += tb
-            times["solve"] += ts
-            iters[idx] += it
-            if st is not Status.optimal and st is not Status.inaccurate and len(idx) > 1:
+            times[0] += tb
+            times[1] += ts
+            iters[lo:hi] += it
+            if st is not Status.optimal and st is not Status.inaccurate and hi - lo > 1:
                 # one infeasible or hard sample spoils the stack: bisect to isolate it
-                half = len(idx) // 2
-                run(idx[:half])
-                run(idx[half:])
+                mid = lo + (hi - lo) // 2
+                run(lo, mid)
+                run(mid, hi)
                 return
             if x is not None and st in (Status.optimal, Status.inaccurate):
-                out[idx] = x.reshape(len(idx), n)
-                acc = accuracy_status(sub, out[idx], self.tol(options))
-                for j, k in enumerate(idx):
-                    status[k] = Status(acc[j]) if st is Status.optimal else Status.inaccurate
+                out[lo:hi] = x.reshape(hi - lo, n)
+                if st is Status.optimal:
+                    acc = accuracy_status(sub, out[lo:hi], tol)
+                    codes[lo:hi] = np.where(acc == optimal, _CODE[Status.optimal],
+                                            _CODE[Status.inaccurate])
+                else:
+                    codes[lo:hi] = _CODE[Status.inaccurate]
             else:
-                for k in idx:
-                    status[k] = st
+                codes[lo:hi] = _CODE[st]
 
-        run(np.arange(N))
-        return ForceSolution(out, status_array(status), iters, times["build"], times["solve"], self.solver,
+        step = N if self.chunk_size is None else self.chunk_size
+        for lo in range(0, N, max(step, 1)):
+            run(lo, min(lo + step, N))
+        return ForceSolution(out, _NAMES[codes], iters, times[0], times[1], self.solver,
                              self.version())
 
 
 class BatchedOSQP(_Batched):
-    """All samples in one OSQP problem."""
+    """Stacks of samples as OSQP problems."""
 
     name = "batched:osqp"
     solver = "osqp"
@@ -94,7 +139,7 @@ class BatchedOSQP(_Batched):
         t0 = time.perf_counter()
         N, n = problem.size, problem.n
         P = sp.identity(N * n, format="csc")
-        M = sp.vstack([block_diag(problem.A), block_diag(problem.G)], format="csc")
+        M = stacked_csc([problem.A, problem.G])
         lo = np.r_[problem.b.ravel(), np.full(problem.G.shape[1] * N, -np.inf)]
         hi = np.r_[problem.b.ravel(), problem.h.ravel()]
         solver = osqp.OSQP()
@@ -109,7 +154,7 @@ class BatchedOSQP(_Batched):
 
 
 class BatchedClarabel(_Batched):
-    """All samples in one Clarabel problem, exact second-order cones included."""
+    """Stacks of samples as Clarabel problems, exact second-order cones included."""
 
     name = "batched:clarabel"
     solver = "clarabel"
@@ -128,7 +173,7 @@ class BatchedClarabel(_Batched):
         N, n = problem.size, problem.n
         m, p, Q = problem.A.shape[1], problem.G.shape[1], problem.C.shape[1]
         P = sp.identity(N * n, format="csc")
-        blocks = [block_diag(problem.A), block_diag(problem.G)]
+        blocks = [problem.A, problem.G]
         rhs = [problem.b.ravel(), problem.h.ravel()]
         cones: list[Any] = [clarabel.ZeroConeT(N * m)]
         if p:
@@ -136,10 +181,10 @@ class BatchedClarabel(_Batched):
         if Q:
             # s = (c.x, C x) in the second-order cone: rows -[c; C], right-hand side 0.
             S = -np.concatenate([problem.c[:, :, None, :], problem.C], axis=2)  # (N, Q, 3, n)
-            blocks.append(block_diag(S.reshape(N, Q * 3, n)))
+            blocks.append(S.reshape(N, Q * 3, n))
             rhs.append(np.zeros(N * Q * 3))
             cones += [clarabel.SecondOrderConeT(3)] * (N * Q)
-        A = sp.vstack(blocks, format="csc")
+        A = stacked_csc(blocks)
         settings = clarabel.DefaultSettings()
         for key, value in clarabel_.SETTINGS.build(self.tol(options), options, "native").items():
             setattr(settings, key, value)
