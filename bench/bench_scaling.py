@@ -10,9 +10,10 @@ Two paths are measured:
   (``planner.planning.prepare(...).problem``): the arithmetic of the backend alone;
 - **plan**: the whole ``planner.plan`` of that request (trajectory, resultant,
   contact plan, allocation, the arms, assembly), for ``closed-form`` (its circle
-  path) and, with ``--plan-backends``, others.
+  path) and, with ``--plan-backends``, others; "one pass" is the same plan with the
+  arms in one pass (``planning.ARM_CHUNK = None``) and the backend unchunked.
 
-Each backend runs chunked (its default ``chunk_size``) and unchunked
+``--backends ""`` skips the allocation path. Each backend runs chunked (its default ``chunk_size``) and unchunked
 (``chunk_size=None``: every sample in one pass or one stacked solver problem, as
 before chunking), side by side in one process, interleaved round by round. Times are
 CPU times (``time.process_time``: the 2 shared cores are oversubscribed, and wall
@@ -34,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import functools
 import gc
 import json
 import statistics
@@ -47,6 +49,7 @@ import numpy as np
 from pydantic import BaseModel
 
 import planner
+from planner import objectives, planning
 from planner.backends import get_backend
 from planner.backends.base import Backend
 from planner.force_problem import ForceProblem
@@ -127,6 +130,27 @@ def cpu_time(fn: Callable[[], Any], reps: int) -> float:
         gc.enable()
 
 
+def _one_pass(request: PlanRequest, name: str) -> Any:
+    """``planner.plan`` with the arms in one pass and the backend unchunked (as before).
+
+    The steps of ``planner.planning.plan`` (the circle's closed form on ``closed-form``)
+    with ``ARM_CHUNK = None`` and ``chunk_size=None``.
+    """
+    be = unchunked(name)
+    saved = planning.ARM_CHUNK
+    planning.ARM_CHUNK = None
+    try:
+        ctx = planning.prepare(request)
+        sol = None
+        if name == "closed-form":
+            sol = planning.circle_allocation(ctx, be.tol(request.backend_options), be.version())
+        if sol is None:
+            sol = objectives.solve(be, ctx.problem, request.objective, request.backend_options)
+        return planning.assemble(ctx, sol, name)
+    finally:
+        planning.ARM_CHUNK = saved
+
+
 def _report(title: str, cases: dict[tuple[str, str], dict[int, Callable[[], Any]]],
             sizes: list[int], rounds: int) -> None:
     """Time every (label, mode) case at every size, interleaved, then print the table."""
@@ -173,25 +197,32 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     sizes = sorted(int(float(s)) for s in args.sizes.split(","))
 
-    problems: dict[int, ForceProblem] = {
-        n: prepare(PlanRequest.model_validate(paper_request(n))).problem for n in sizes}
-    cases: dict[tuple[str, str], dict[int, Callable[[], Any]]] = {}
-    for name in args.backends.split(","):
-        for mode, be in (("chunked", get_backend(name)), ("unchunked", unchunked(name))):
-            keep = [n for n in sizes if mode == "chunked" or name == "closed-form"
-                    or n <= UNCHUNKED_BATCHED_MAX]
-            cases[(name, mode)] = {n: (lambda be=be, p=problems[n]: be.solve(p)) for n in keep}
-    print("paper allocation problem sampled at N samples over 8 s; chunks: "
-          + ", ".join(f"{n} {get_backend(n).chunk_size}"  # type: ignore[attr-defined]
-                      for n in args.backends.split(",")))
-    _report("allocation path (Backend.solve)", cases, sizes, args.rounds)
-    del cases, problems
-    gc.collect()
+    names = [b for b in args.backends.split(",") if b]
+    if names:
+        problems: dict[int, ForceProblem] = {
+            n: prepare(PlanRequest.model_validate(paper_request(n))).problem for n in sizes}
+        cases: dict[tuple[str, str], dict[int, Callable[[], Any]]] = {}
+        for name in names:
+            for mode, be in (("chunked", get_backend(name)), ("unchunked", unchunked(name))):
+                keep = [n for n in sizes if mode == "chunked" or name == "closed-form"
+                        or n <= UNCHUNKED_BATCHED_MAX]
+                cases[(name, mode)] = {n: (lambda be=be, p=problems[n]: be.solve(p))
+                                       for n in keep}
+        print("paper allocation problem sampled at N samples over 8 s; chunks: "
+              + ", ".join(f"{n} {get_backend(n).chunk_size}"  # type: ignore[attr-defined]
+                          for n in names))
+        _report("allocation path (Backend.solve)", cases, sizes, args.rounds)
+        del cases, problems
+        gc.collect()
 
     plans = {n: PlanRequest.model_validate(paper_request(n)) for n in sizes}
-    plan_cases = {(name, "plan"): {n: (lambda r=plans[n], name=name: planner.plan(r, backend=name))
-                                   for n in sizes}
-                  for name in args.plan_backends.split(",") if name}
+    plan_cases: dict[tuple[str, str], dict[int, Callable[[], Any]]] = {}
+    for name in (b for b in args.plan_backends.split(",") if b):
+        plan_cases[(name, "plan")] = {n: functools.partial(planner.plan, plans[n], backend=name)
+                                      for n in sizes}
+        plan_cases[(name, "one pass")] = {
+            n: functools.partial(_one_pass, plans[n], name) for n in sizes
+            if name == "closed-form" or n <= UNCHUNKED_BATCHED_MAX}
     _report("plan path (planner.plan, the paper request at a high rate)", plan_cases, sizes,
             args.rounds)
     return 0

@@ -36,11 +36,12 @@ from planner.models import (
     Status,
     as_request,
 )
-from planner.reach import arm_checks, arm_motion
+from planner.reach import ArmMotion, arm_checks, arm_motion
 from planner.shapes import Circle, shape_from_model
 from planner.trajectory import per_sample, pose_samples
 
 FCC_TOL = 1e-6  # [N] f_cc above f_cc^d by more than this is reported as raised
+ARM_CHUNK = 8192  # samples per pass of the arms' kinematics and dynamics (bench/bench_scaling.py)
 
 
 def plan(request, *, backend: str | None = None) -> Plan:
@@ -208,7 +209,8 @@ def assemble(ctx: PlanContext, sol, name: str) -> Plan:
     arm_status, arm_first, arm_cols = np.full(len(t), "", dtype="<U16"), None, {}
     if robots is not None:
         motions = [
-            arm_motion(shape, arm.params(), arm.elbow, ctx.req.gravity, pose[:3], phi, f)
+            arm_motion_chunked(shape, arm.params(), arm.elbow, ctx.req.gravity, pose[:3], phi, f,
+                               ARM_CHUNK)
             for arm, phi, f in (
                 (robots.arm1, (cp.phi1, cp.phi1_dot, cp.phi1_ddot), f1),
                 (robots.arm2, (cp.phi2, cp.phi2_dot, cp.phi2_ddot), f2))
@@ -285,6 +287,40 @@ def assemble(ctx: PlanContext, sol, name: str) -> Plan:
         warnings=plan_warnings(sample_status, closure, t) + end_condition_warnings(ctx.req),
         sample_status=rows(sample_status), diagnosis=diagnosis, solver=info,
     )
+
+
+def arm_motion_chunked(shape, arm, elbow: int, gravity, pose, phi, force,
+                       chunk: int | None = ARM_CHUNK) -> ArmMotion:
+    """:func:`planner.reach.arm_motion` in passes of ``chunk`` samples, on a circle.
+
+    Passes keep the temporaries bounded and in cache (issue 13, goal 4). Two columns
+    are not per sample: the palm's rolling distance on a circle, d = -R (psi - psi_0),
+    is measured from the plan's first sample, so every pass carries sample 0 in front
+    (and drops it); and the joint angles are unwrapped along the samples, so each pass
+    after the first is shifted by the multiple of 2 pi that keeps its first angle
+    within pi of the previous pass's last, as one unwrap of the whole plan does. Other
+    shapes (d a cumulative integral) and ``chunk=None`` take one pass. Arguments as for
+    ``arm_motion``.
+    """
+    n = len(force)
+    if chunk is None or n <= chunk or not isinstance(shape, Circle):
+        return arm_motion(shape, arm, elbow, gravity, pose, phi, force)
+    out: ArmMotion | None = None
+    for lo in range(0, n, chunk):
+        hi = min(lo + chunk, n)
+        idx = np.r_[0, lo:hi] if lo else slice(0, hi)
+        part = arm_motion(shape, arm, elbow, gravity, tuple(p[idx] for p in pose),
+                          tuple(p[idx] for p in phi), force[idx])
+        cols = {k: (v[1:] if lo else v) for k, v in vars(part).items()}
+        if out is None:
+            out = ArmMotion(*(np.empty((n, *a.shape[1:]), a.dtype) for a in cols.values()))
+        else:  # continue the unwrap of the previous pass
+            turns = np.round((cols["theta"][0] - out.theta[lo - 1]) / (2 * np.pi))
+            cols["theta"] = cols["theta"] - 2 * np.pi * turns
+        for name, a in cols.items():
+            getattr(out, name)[lo:hi] = a
+    assert out is not None
+    return out
 
 
 _WARNINGS = {

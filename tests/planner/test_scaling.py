@@ -122,3 +122,44 @@ def test_chunk_size_must_be_positive(cls):
     with pytest.raises(ValueError, match="chunk_size"):
         cls(chunk_size=0)
 
+
+
+def test_arm_motion_in_passes_is_one_pass_to_1e12():
+    """The palms turn three times: the joint angles wrap, and the passes continue the unwrap;
+    the rolling distance stays measured from the first sample."""
+    from planner.models import RobotsModel
+    from planner.planning import arm_motion_chunked
+    from planner.shapes import Circle
+
+    n = 300
+    t = np.linspace(0.0, 3.0, n)
+    zero = np.zeros(n)
+    pose = (np.column_stack([0.05 * np.sin(t), 0.3 + zero, 0.2 * t]),
+            np.column_stack([0.05 * np.cos(t), zero, 0.2 + zero]),
+            np.column_stack([-0.05 * np.sin(t), zero, zero]))
+    phi = (2 * np.pi * t, 2 * np.pi + zero, zero)  # three turns of the contact angle
+    force = np.column_stack([8.0 + zero, 2.0 + np.cos(t)])
+    arm = RobotsModel().arm1
+    args = (Circle(0.11), arm.params(), arm.elbow, (0.0, -9.81), pose, phi, force)
+    ref = arm_motion_chunked(*args, chunk=None)
+    assert np.ptp(ref.theta, axis=0).max() > 2 * np.pi  # the angles do wrap
+    got = arm_motion_chunked(*args, chunk=37)
+    for name, a in vars(ref).items():
+        # where the arm nears its singular straight elbow (rates of 1e4 rad/s here), the
+        # 1e-16 round-off of a 2 pi shift in theta grows by the Jacobian's conditioning
+        tol = 1e-12 if name in ("theta", "reach_margin", "link_clearance") else 1e-9
+        assert np.abs(getattr(got, name) - a).max() <= tol * (1.0 + np.abs(a).max()), name
+
+
+def test_paper_plan_with_the_arms_in_passes_is_bit_for_bit_one_pass(paper_request, monkeypatch):
+    import planner
+    from planner import planning
+
+    ref = planner.plan(paper_request)
+    monkeypatch.setattr(planning, "ARM_CHUNK", 1000)  # 8001 samples: nine passes
+    got = planner.plan(paper_request)
+    assert ref.array("theta1").shape == (8001, 3)
+    for name in ("theta1", "theta2", "theta1_dot", "theta2_ddot", "tau1", "tau2",
+                 "reach_margin1", "link_clearance2", "sample_status", "f1"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(ref, name), err_msg=name)
+    assert got.warnings == ref.warnings
