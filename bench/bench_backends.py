@@ -44,6 +44,7 @@ from planner.planning import prepare
 
 ROOT = Path(__file__).resolve().parent.parent
 GOAL = 3.0
+CVXPY_GOAL = 1.5
 DRAKE_US = 39.0
 
 
@@ -71,6 +72,30 @@ def _paired_medians(a: Callable[[], object], b: Callable[[], object], repeat: in
         gc.enable()
     return (statistics.median(ta), statistics.median(tb),
             statistics.median(x / y for x, y in zip(ta, tb, strict=True)))
+
+
+def _rounds(fns: list[Callable[[], object]], repeat: int) -> tuple[list[float], list[float]]:
+    """Median wall time [s] of each of ``fns`` and median ratio of each to the last one.
+
+    As :func:`_paired_medians`, for any number: one warm-up each, then ``repeat``
+    rounds of all of them in turn, garbage collector paused; ratios round by round.
+    """
+    for f in fns:
+        f()
+    gc.collect()
+    gc.disable()
+    try:
+        times: list[list[float]] = [[] for _ in fns]
+        for _ in range(repeat):
+            for f, ts in zip(fns, times, strict=True):
+                t = time.perf_counter()
+                f()
+                ts.append(time.perf_counter() - t)
+    finally:
+        gc.enable()
+    ref = times[-1]
+    return ([statistics.median(ts) for ts in times],
+            [statistics.median(a / b for a, b in zip(ts, ref, strict=True)) for ts in times])
 
 
 def direct_daqp(problem: ForceProblem) -> Callable[[], np.ndarray]:
@@ -129,36 +154,354 @@ def direct_osqp(problem: ForceProblem, options: BackendOptions) -> Callable[[], 
     return run
 
 
+def _stacked(problem: ForceProblem) -> tuple[np.ndarray, np.ndarray]:
+    """[A; G] (N, m + p, n) and [b; h] (N, m + p), C-contiguous."""
+    M = np.ascontiguousarray(np.concatenate([problem.A, problem.G], axis=1))
+    return M, np.ascontiguousarray(np.concatenate([problem.b, problem.h], axis=1))
+
+
+def direct_quadprog(problem: ForceProblem) -> Callable[[], np.ndarray]:
+    """``quadprog.solve_qp(I, 0, -[A; G]^T, -[b; h], m)`` per sample (no set-up to keep)."""
+    import quadprog
+
+    n, m = problem.n, problem.A.shape[1]
+    M, rhs = _stacked(problem)
+    C = np.ascontiguousarray(-M.transpose(0, 2, 1))
+    bb = -rhs
+    P, a = np.eye(n), np.zeros(n)
+
+    def run() -> np.ndarray:
+        out = np.empty((problem.size, n))
+        for i in range(problem.size):
+            out[i] = quadprog.solve_qp(P, a, C[i], bb[i], m)[0]
+        return out
+
+    return run
+
+
+def direct_proxqp(problem: ForceProblem, settings: dict) -> Callable[[], np.ndarray]:
+    """One ``proxqp.dense.QP``: ``init`` once, ``update`` (preconditioner too) + ``solve``."""
+    from proxsuite import proxqp
+
+    n, m, p = problem.n, problem.A.shape[1], problem.G.shape[1]
+    lower, g = np.full(p, -1e20), np.zeros(n)
+
+    def run() -> np.ndarray:
+        qp = proxqp.dense.QP(n, m, p)
+        for key, value in settings.items():
+            setattr(qp.settings, key, value)
+        qp.init(np.eye(n), g, problem.A[0], problem.b[0], problem.G[0], lower, problem.h[0])
+        out = np.empty((problem.size, n))
+        for i in range(problem.size):
+            if i:
+                qp.update(A=problem.A[i], b=problem.b[i], C=problem.G[i], u=problem.h[i],
+                          update_preconditioner=True)
+            qp.solve()
+            out[i] = qp.results.x
+        return out
+
+    return run
+
+
+def direct_piqp(problem: ForceProblem, settings: dict) -> Callable[[], np.ndarray]:
+    """One ``piqp.DenseSolver``: ``setup`` once, ``update`` + ``solve`` per sample."""
+    import piqp
+
+    n = problem.n
+    A = [np.asfortranarray(a) for a in problem.A]
+    G = [np.asfortranarray(g) for g in problem.G]
+    c = np.zeros(n)
+
+    def run() -> np.ndarray:
+        solver = piqp.DenseSolver()
+        for key, value in settings.items():
+            setattr(solver.settings, key, value)
+        solver.setup(np.eye(n), c, A[0], problem.b[0], G[0], None, problem.h[0], None, None)
+        out = np.empty((problem.size, n))
+        for i in range(problem.size):
+            if i:
+                solver.update(A=A[i], b=problem.b[i], G=G[i], h_u=problem.h[i])
+            solver.solve()
+            out[i] = solver.result.x
+        return out
+
+    return run
+
+
+def direct_clarabel(problem: ForceProblem, settings: dict) -> Callable[[], np.ndarray]:
+    """``clarabel.DefaultSolver(I, 0, [A; G], [b; h], zero + nonnegative cones).solve()``.
+
+    A new solver per sample: Clarabel's own ``update`` of A and b was no faster here
+    (157 vs 134 us/sample), it re-equilibrates and refactors as a new solver does.
+    """
+    import clarabel
+    import scipy.sparse as sp
+
+    n, m, p = problem.n, problem.A.shape[1], problem.G.shape[1]
+    M, rhs = _stacked(problem)
+    mats = [sp.csc_matrix(M[i]) for i in range(problem.size)]
+    cones = [clarabel.ZeroConeT(m), clarabel.NonnegativeConeT(p)]
+    P, q = sp.eye(n, format="csc"), np.zeros(n)
+    opts = clarabel.DefaultSettings()
+    opts.verbose = False
+    for key, value in settings.items():
+        setattr(opts, key, value)
+
+    def run() -> np.ndarray:
+        out = np.empty((problem.size, n))
+        for i in range(problem.size):
+            out[i] = clarabel.DefaultSolver(P, q, mats[i], rhs[i], cones, opts).solve().x
+        return out
+
+    return run
+
+
+def direct_scs(problem: ForceProblem, settings: dict) -> Callable[[], np.ndarray]:
+    """``scs.SCS({P: I, A: [A; G], b: [b; h], c: 0}, {z: m, l: p}).solve()`` per sample.
+
+    SCS can update only b and c of a workspace; A changes from sample to sample here.
+    """
+    import scipy.sparse as sp
+    import scs
+
+    n, m, p = problem.n, problem.A.shape[1], problem.G.shape[1]
+    M, rhs = _stacked(problem)
+    data = [{"P": sp.eye(n, format="csc"), "A": sp.csc_matrix(M[i]), "b": rhs[i],
+             "c": np.zeros(n)} for i in range(problem.size)]
+    cone = {"z": m, "l": p}
+
+    def run() -> np.ndarray:
+        out = np.empty((problem.size, n))
+        for i in range(problem.size):
+            out[i] = scs.SCS(data[i], cone, verbose=False, **settings).solve()["x"]
+        return out
+
+    return run
+
+
+def direct_ecos(problem: ForceProblem, settings: dict) -> Callable[[], np.ndarray]:
+    """``ecos.solve`` per sample on the SOCP qpsolvers builds (``socp_from_qp``), load-scaled.
+
+    ECOS has no workspace to keep; the SOCP data of every sample are built beforehand,
+    in units of the load s (planner.backends.ecos_.load_scale), tolerances divided by s.
+    """
+    import ecos
+    import scipy.sparse as sp
+    from qpsolvers.solvers.ecos_ import socp_from_qp
+
+    from planner.backends.ecos_ import load_scale, scaled_settings
+
+    n = problem.n
+    data = []
+    for i in range(problem.size):
+        s = load_scale(problem.b[i], problem.h[i])
+        c, G, h, dims = socp_from_qp(np.eye(n), np.zeros(n), problem.G[i], problem.h[i] / s)
+        A = sp.hstack([sp.csc_matrix(problem.A[i]), sp.csc_matrix((problem.A.shape[1], 1))],
+                      format="csc")
+        data.append((s, c, G, h, dims, A, problem.b[i] / s, scaled_settings(settings, s)))
+
+    def run() -> np.ndarray:
+        out = np.empty((problem.size, n))
+        for i, (s, c, G, h, dims, A, b, opts) in enumerate(data):
+            out[i] = s * ecos.solve(c, G, h, dims, A, b, verbose=False, **opts)["x"][:-1]
+        return out
+
+    return run
+
+
+def direct_highs(problem: ForceProblem, settings: dict) -> Callable[[], np.ndarray]:
+    """One ``highspy.Highs``: ``passModel`` of each sample's QP (built beforehand) + ``run``.
+
+    HiGHS can change costs, bounds and coefficients in place, but ``passModel`` of a
+    prepared model is its direct way to swap a whole QP; either way it refactors.
+    """
+    import highspy
+    import qpsolvers
+
+    n = problem.n
+    models = []
+    for i in range(problem.size):
+        prob = qpsolvers.Problem(np.eye(n), np.zeros(n), problem.G[i], problem.h[i],
+                                 problem.A[i], problem.b[i])
+        models.append(_highs_model(prob, highspy))
+    h = highspy.Highs()
+    for key, value in settings.items():
+        h.setOptionValue(key, value)
+
+    def run() -> np.ndarray:
+        out = np.empty((problem.size, n))
+        for i, model in enumerate(models):
+            h.passModel(model)
+            h.run()
+            out[i] = h.getSolution().col_value
+        return out
+
+    return run
+
+
+def _highs_model(prob: object, highspy: object) -> object:
+    """The ``HighsModel`` of a QP, as planner.backends.qpsolvers_._highs_solve builds it."""
+    import scipy.sparse as spa
+
+    inf = highspy.kHighsInf
+    n = prob.P.shape[0]
+    M = spa.csc_matrix(np.vstack([prob.G, prob.A]))
+    model = highspy.HighsModel()
+    lp = model.lp_
+    lp.num_col_, lp.num_row_ = n, M.shape[0]
+    lp.col_cost_ = np.asarray(prob.q, dtype=float)
+    lp.col_lower_, lp.col_upper_ = np.full(n, -inf), np.full(n, inf)
+    lp.row_lower_ = np.concatenate([np.full(prob.G.shape[0], -inf), prob.b])
+    lp.row_upper_ = np.concatenate([prob.h, prob.b])
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = M.indptr, M.indices, M.data
+    lp.a_matrix_.num_row_, lp.a_matrix_.num_col_ = M.shape
+    H = spa.tril(spa.csc_matrix(prob.P), format="csc")
+    model.hessian_.dim_ = n
+    model.hessian_.start_, model.hessian_.index_, model.hessian_.value_ = H.indptr, H.indices, H.data
+    return model
+
+
+def cvxpy_floor(problem: ForceProblem, solver: str, options: BackendOptions,
+                canonicalise_only: bool = False) -> Callable[[], np.ndarray]:
+    """cvxpy's own per-solve floor: a hand-written loop on one parameterised problem.
+
+    The problem the backend builds (``CvxpyBackend._build``: A x = b, G x <= h as
+    Parameters, DPP), built and canonicalised once; per sample only ``param.value = ...``
+    and ``Problem.solve`` with the backend's settings, warm start and (ECOS) load units.
+    With ``canonicalise_only`` the solve is ``Problem.get_problem_data`` instead: the
+    parameter update and canonicalisation part of the floor, without the solver.
+    """
+    from planner.backends.cvxpy_ import SOLVERS, CvxpyBackend
+    from planner.backends.ecos_ import load_scale, scaled_settings
+
+    _, warm_ok, _, table = SOLVERS[solver]
+    settings = table.build(options.tolerance or 1e-9, options, "cvxpy")
+    prob, x, A, b, G, h, _, _, _ = CvxpyBackend(solver, thin=False)._build(problem)
+    scale = [load_scale(problem.b[i], problem.h[i]) if solver == "ECOS" else 1.0
+             for i in range(problem.size)]
+    opts = [scaled_settings(settings, s) if s != 1.0 else settings for s in scale]
+    warm = bool(options.warm_start and warm_ok)
+
+    def run() -> np.ndarray:
+        out = np.empty((problem.size, problem.n))
+        for i in range(problem.size):
+            s = scale[i]
+            A.value, b.value = problem.A[i], problem.b[i] / s
+            G.value, h.value = problem.G[i], problem.h[i] / s
+            if canonicalise_only:
+                prob.get_problem_data(solver, solver_opts=opts[i])
+                continue
+            prob.solve(solver=solver, warm_start=warm and i > 0, **opts[i])
+            out[i] = x.value * s
+        return out
+
+    return run
+
+
+def _directs(problem: ForceProblem, options: BackendOptions) -> dict[str, tuple[str, Callable]]:
+    """Each installed solver driven directly: (label, loop over the samples)."""
+    import qpsolvers
+
+    from planner.backends.qpsolvers_ import SETTINGS
+
+    tol = options.tolerance or 1e-9
+
+    def native(name: str) -> dict:
+        return SETTINGS[name].build(tol, options, "qpsolvers")
+
+    makers = {
+        "daqp": ("daqp.solve", lambda: direct_daqp(problem)),
+        "osqp": ("OSQP setup once + update", lambda: direct_osqp(problem, options)),
+        "quadprog": ("quadprog.solve_qp", lambda: direct_quadprog(problem)),
+        "proxqp": ("proxqp init once + update", lambda: direct_proxqp(problem, native("proxqp"))),
+        "piqp": ("piqp setup once + update", lambda: direct_piqp(problem, native("piqp"))),
+        "clarabel": ("clarabel.DefaultSolver", lambda: direct_clarabel(problem,
+                                                                      native("clarabel"))),
+        "scs": ("scs.SCS + solve", lambda: direct_scs(problem, native("scs"))),
+        "ecos": ("ecos.solve (load units)", lambda: direct_ecos(problem, native("ecos"))),
+        "highs": ("Highs passModel + run", lambda: direct_highs(problem, native("highs"))),
+    }
+    return {k: (label, make()) for k, (label, make) in makers.items()
+            if k in qpsolvers.available_solvers}
+
+
 def main(argv: list[str] | None = None) -> int:
+    import cvxpy as cp
+
+    from planner.backends.cvxpy_ import SOLVERS, CvxpyBackend
+    from planner.backends.qpsolvers_ import THIN
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--samples", type=int, default=2000, help="samples of the paper plan")
+    ap.add_argument("--samples", type=int, default=1000, help="samples for the fast solvers")
+    ap.add_argument("--slow-samples", type=int, default=200,
+                    help="samples for HiGHS, SCS, ECOS and the cvxpy backends")
     ap.add_argument("--repeat", type=int, default=5, help="runs per median (>= 5)")
     args = ap.parse_args(argv)
     req = PlanRequest.model_validate(json.loads((ROOT / "examples" / "paper.json").read_text()))
-    problem = prepare(req).problem
-    problem = problem.subset(slice(0, min(args.samples, problem.size)))
-    N, options = problem.size, req.backend_options
-    pairs = [("qpsolvers:daqp", "daqp.solve", direct_daqp(problem)),
-             ("qpsolvers:osqp", "OSQP setup once + update", direct_osqp(problem, options))]
-    print(f"paper allocation, {N} samples, n = {problem.n}, medians of {args.repeat}")
-    print(f"{'backend':30s} {'us/sample':>10s} {'direct':>28s} {'us/sample':>10s} "
-          f"{'ratio':>7s}  goal")
-    rows = [(name, get_backend(name), label, direct) for name, label, direct in pairs]
-    # before the thin paths: the same backends with every sample through qpsolvers
-    rows += [(f"{name} (qpsolvers)", QpsolversBackend(name.split(":")[1], thin=False), label,
-              direct) for name, label, direct in pairs]
-    for name, be, label, direct in rows:
-        ref = direct()
-        sol = be.solve(problem, options)
-        gap = float(np.nanmax(np.abs(sol.x - ref)))
-        t_be, t_direct, ratio = _paired_medians(lambda be=be: be.solve(problem, options),
-                                                direct, args.repeat)
-        t_be, t_direct = t_be / N * 1e6, t_direct / N * 1e6
-        print(f"{name:30s} {t_be:10.1f} {label:>28s} {t_direct:10.1f} {ratio:6.2f}x  "
-              f"<= {GOAL:.0f}x {'met' if ratio <= GOAL else 'NOT met'}  (max |dx| {gap:.1e} N)")
-        if name == "qpsolvers:daqp":
-            print(f"{'':30s} vs the Drake peer {DRAKE_US:.0f} us/sample: "
-                  f"{t_be / DRAKE_US:.2f}x ({'met' if t_be < DRAKE_US else 'NOT met'})")
+    full = prepare(req).problem
+    options = req.backend_options
+    fast = full.subset(slice(0, min(args.samples, full.size)))
+    slow = full.subset(slice(0, min(args.slow_samples, full.size)))
+    directs = {"fast": _directs(fast, options), "slow": _directs(slow, options)}
+    print(f"paper allocation, n = {full.n}; {fast.size} samples (daqp, OSQP, quadprog, ProxQP, "
+          f"PIQP, Clarabel), {slow.size} (HiGHS, SCS, ECOS, cvxpy); medians of {args.repeat} "
+          "alternating rounds")
+    print("\nqpsolvers backends vs the solver driven directly (goal: thin <= 3x)")
+    print(f"{'backend':18s} {'thin':>8s} {'generic':>8s} {'direct':>8s} us/sample   "
+          f"{'thin/direct':>11s} {'generic/direct':>14s}  direct = ")
+    for solver, (label, direct) in directs["fast"].items():
+        problem = fast
+        if solver in ("highs", "scs", "ecos"):
+            problem, (label, direct) = slow, directs["slow"][solver]
+        N = problem.size
+        generic = QpsolversBackend(solver, thin=False)
+        fns: list[Callable[[], object]] = [lambda g=generic, pb=problem: g.solve(pb, options)]
+        if solver in THIN:
+            thin = get_backend(f"qpsolvers:{solver}")
+            fns.insert(0, lambda t=thin, pb=problem: t.solve(pb, options))
+            gap = float(np.nanmax(np.abs(thin.solve(problem, options).x - direct())))
+        else:
+            gap = float(np.nanmax(np.abs(generic.solve(problem, options).x - direct())))
+        times, ratios = _rounds([*fns, direct], args.repeat)
+        us = [t / N * 1e6 for t in times]
+        if solver in THIN:
+            t_thin, r_thin = f"{us[0]:8.1f}", ratios[0]
+            verdict = f"{r_thin:10.2f}x {'met' if r_thin <= GOAL else 'NOT met':7s}"
+        else:
+            t_thin, verdict = f"{'-':>8s}", f"{'(no thin)':>18s}"
+        r_gen = ratios[-2]
+        print(f"qpsolvers:{solver:8s} {t_thin} {us[-2]:8.1f} {us[-1]:8.1f}            {verdict} "
+              f"{r_gen:13.2f}x {'met' if r_gen <= GOAL else '   '}  {label}  "
+              f"(max |dx| {gap:.1e} N)")
+        if solver == "daqp":
+            print(f"{'':18s} vs the Drake peer {DRAKE_US:.0f} us/sample: {us[0] / DRAKE_US:.2f}x "
+                  f"({'met' if us[0] < DRAKE_US else 'NOT met'})")
+    print(f"\ncvxpy backends vs cvxpy's own floor (goal: backend <= {CVXPY_GOAL}x the floor: "
+          "param.value = ...; Problem.solve, one parameterised problem)")
+    print(f"{'backend':16s} {'backend':>8s} {'old':>8s} {'floor':>8s} {'canon':>8s} "
+          f"{'direct':>8s} us/sample  {'backend/floor':>13s} {'old/floor':>9s} "
+          f"{'canon/floor':>11s} {'backend/direct':>14s}")
+    installed = set(cp.installed_solvers())
+    for solver in (s for s in SOLVERS if s in installed):
+        label, direct = directs["slow"][solver.lower()]
+        N = slow.size
+        be, old = get_backend(f"cvxpy:{solver}"), CvxpyBackend(solver, thin=False)
+        floor = cvxpy_floor(slow, solver, options)
+        canon = cvxpy_floor(slow, solver, options, canonicalise_only=True)
+        gap = float(np.nanmax(np.abs(be.solve(slow, options).x - floor())))
+        times, ratios = _rounds([lambda be=be: be.solve(slow, options),
+                                 lambda old=old: old.solve(slow, options), canon, direct, floor],
+                                args.repeat)
+        b_us, o_us, c_us, d_us, f_us = (t / N * 1e6 for t in times)
+        r_be, r_old, r_canon, _, _ = ratios
+        print(f"cvxpy:{solver:10s} {b_us:8.1f} {o_us:8.1f} {f_us:8.1f} {c_us:8.1f} {d_us:8.1f}"
+              f"            {r_be:12.2f}x {'met' if r_be <= CVXPY_GOAL else 'NOT met'} "
+              f"{r_old:8.2f}x {r_canon:10.2f}x {b_us / d_us:13.1f}x  direct = {label} "
+              f"(max |dx| vs floor {gap:.1e} N)")
+    print("old = CvxpyBackend(thin=False): a new problem per call (built and canonicalised "
+          "again), each sample checked as solved;\ncanon = the floor's parameter update and "
+          "canonicalisation alone (Problem.get_problem_data per sample).")
     return 0
 
 

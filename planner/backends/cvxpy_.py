@@ -6,12 +6,24 @@ its own; :data:`STATUS_MAP` maps cvxpy's documented statuses
 (``cvxpy.settings``) to ours. cvxpy raises ``SolverError`` for its
 ``solver_error`` status (Clarabel's ``NumericalError``, for one), which is
 ``numerical_error`` here as it is through the native interfaces.
+
+Thin path (the default): the parameterised problem is kept per problem structure
+(shapes and whether there is a linear cost) and per thread, so a second ``solve`` on
+the same structure neither rebuilds nor recanonicalises it; per sample it only sets
+the Parameters' values and calls ``Problem.solve`` (cvxpy's own per-solve floor:
+parameter checks, ``apply_parameters`` and the solver's interface; measured in
+bench/bench_backends.py), and the accuracy check runs once for the batch. The first
+sample of every batch starts cold (``warm_start=False``), as on a new problem.
+``CvxpyBackend(solver, thin=False)`` builds a new problem per ``solve`` and checks
+each sample as it goes (the reference of tests/planner/test_thin_cvxpy.py).
 """
 
 from __future__ import annotations
 
 import importlib.metadata as md
+import threading
 import time
+from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -52,22 +64,33 @@ SOLVERS: dict[str, tuple[bool, bool, str, SolverSettings]] = {
 }
 
 
+# Parameterised problems kept per thread (see the module docstring): the last few structures.
+CACHED_STRUCTURES = 8
+
+
 class CvxpyBackend(Backend):
     """One cvxpy solver, re-solving a parameterised problem per sample."""
 
-    def __init__(self, solver: str) -> None:
+    def __init__(self, solver: str, thin: bool = True) -> None:
+        """``thin=False`` builds a new problem per solve and checks sample by sample."""
         import cvxpy as cp
 
         self._cp = cp
+        self.thin = thin
         self.solver_name = solver
         self.name = f"cvxpy:{solver}"
         self.solver = f"cvxpy+{solver.lower()}"
         socp, warm, self._package, self._settings = SOLVERS[solver]
         self.capabilities = Capabilities(qp=True, socp=socp, batched=False, warm_start=warm)
+        self._local = threading.local()
+        self._version: str | None = None
 
     def version(self) -> str:
-        """Versions of cvxpy and the solver package."""
-        return f"cvxpy {self._cp.__version__}, {self._package} {md.version(self._package)}"
+        """Versions of cvxpy and the solver package (read once: 2 ms per metadata read)."""
+        if self._version is None:
+            self._version = (f"cvxpy {self._cp.__version__}, {self._package} "
+                             f"{md.version(self._package)}")
+        return self._version
 
     def _build(self, problem: ForceProblem) -> tuple[Any, ...]:
         cp = self._cp
@@ -95,7 +118,79 @@ class CvxpyBackend(Backend):
         prob = cp.Problem(cp.Minimize(objective), cons)
         return prob, x, A, b, G, h, Cs, cs, q
 
+    def _cached_build(self, problem: ForceProblem) -> tuple[tuple[Any, ...], bool]:
+        """Return this thread's parameterised problem for the structure, and whether it is new."""
+        key = (problem.A.shape[1:], problem.G.shape[1], problem.C.shape[1], problem.q is None)
+        cache: OrderedDict[Any, tuple[Any, ...]] | None = getattr(self._local, "problems", None)
+        if cache is None:
+            cache = self._local.problems = OrderedDict()
+        if key in cache:
+            cache.move_to_end(key)
+            return cache[key], False
+        built = cache[key] = self._build(problem)
+        if len(cache) > CACHED_STRUCTURES:
+            cache.popitem(last=False)
+        return built, True
+
     def _solve(self, problem: ForceProblem, options: BackendOptions) -> ForceSolution:
+        if not self.thin:
+            return self._solve_generic(problem, options)
+        cp = self._cp
+        t0 = time.perf_counter()
+        (prob, x, A, b, G, h, Cs, cs, q), new = self._cached_build(problem)
+        tol = self.tol(options)
+        settings = self._settings.build(tol, options, "cvxpy")
+        N, n = problem.size, problem.n
+        # ECOS solves in units of the load, x = s y (ecos_.load_scale); the others s = 1.
+        if self.solver_name == "ECOS":
+            s = np.maximum(1.0, np.maximum(np.abs(problem.b).max(axis=1, initial=0.0),
+                                           np.abs(problem.h).max(axis=1, initial=0.0)))
+        else:
+            s = np.ones(N)
+        bs, hs = problem.b / s[:, None], problem.h / s[:, None]
+        qs = None if problem.q is None else problem.q / s[:, None]
+        warm = options.warm_start and self.capabilities.warm_start
+        out = np.full((N, n), np.nan)
+        status = np.empty(N, dtype=object)
+        found = np.zeros(N, dtype=bool)
+        iters = np.zeros(N, dtype=int)
+        build = time.perf_counter() - t0
+        solve = 0.0
+        for i in range(N):
+            s_i = float(s[i])
+            A.value, b.value = problem.A[i], bs[i]
+            if G is not None:
+                G.value, h.value = problem.G[i], hs[i]
+            for k in range(len(Cs)):
+                Cs[k].value, cs[k].value = problem.C[i, k], problem.c[i, k]
+            if q is not None and qs is not None:
+                q.value = qs[i]
+            t = time.perf_counter()
+            try:
+                # the first sample of a batch starts cold, as on a new problem
+                prob.solve(solver=self.solver_name, warm_start=warm and i > 0,
+                           **(ecos_.scaled_settings(settings, s_i) if s_i != 1.0 else settings))
+                st = lookup_status(STATUS_MAP, prob.status, self.name)
+            except cp.SolverError:  # cvxpy's "solver_error" status, raised
+                st = STATUS_MAP["solver_error"]
+            dt = time.perf_counter() - t
+            if i == 0 and new:  # the first solve canonicalises the parameterised problem
+                build += dt
+            else:
+                solve += dt
+            stats = prob.solver_stats
+            iters[i] = int(stats.num_iters or 0) if stats is not None else 0
+            status[i] = st.value
+            if st in (Status.optimal, Status.inaccurate) and x.value is not None:
+                out[i] = x.value * s_i
+                found[i] = st is Status.optimal
+        if found.any():  # "optimal" is checked for accuracy, once for the batch
+            status[found] = accuracy_status(problem, out, tol)[found]
+        return ForceSolution(out, status_array(status), iters, build, solve, self.solver,
+                             self.version())
+
+    def _solve_generic(self, problem: ForceProblem, options: BackendOptions) -> ForceSolution:
+        """Solve on a new parameterised problem, each sample checked as it is solved."""
         cp = self._cp
         t0 = time.perf_counter()
         prob, x, A, b, G, h, Cs, cs, q = self._build(problem)

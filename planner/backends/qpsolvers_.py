@@ -50,7 +50,7 @@ from planner.models import BackendOptions
 from planner.status import Status
 
 # Solvers called through their own API per sample (see the module docstring).
-THIN = {"daqp", "osqp"}
+THIN = {"daqp", "osqp", "quadprog", "proxqp", "piqp", "clarabel"}
 
 WARM = {"osqp", "proxqp", "piqp", "daqp", "scs", "highs"}
 
@@ -186,7 +186,7 @@ class QpsolversBackend(Backend):
         import qpsolvers
 
         self.thin = thin
-
+        self._version: str | None = None
         self._qp = qpsolvers
         self.solver_name = solver
         self.name = f"qpsolvers:{solver}"
@@ -195,15 +195,18 @@ class QpsolversBackend(Backend):
                                          warm_start=solver in WARM)
 
     def version(self) -> str:
-        """Versions of qpsolvers and the solver package."""
+        """Versions of qpsolvers and the solver package (read once: 2 ms per metadata read)."""
         import importlib.metadata as md
 
-        pkg = {"proxqp": "proxsuite", "highs": "highspy"}.get(self.solver_name, self.solver_name)
-        try:
-            v = md.version(pkg)
-        except md.PackageNotFoundError:
-            v = "unknown"
-        return f"qpsolvers {self._qp.__version__}, {pkg} {v}"
+        if self._version is None:
+            pkg = {"proxqp": "proxsuite", "highs": "highspy"}.get(self.solver_name,
+                                                                  self.solver_name)
+            try:
+                v = md.version(pkg)
+            except md.PackageNotFoundError:
+                v = "unknown"
+            self._version = f"qpsolvers {self._qp.__version__}, {pkg} {v}"
+        return self._version
 
     def _one(self, P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray, A: np.ndarray,
              b: np.ndarray, init: np.ndarray | None, settings: dict[str, Any]) -> Any:
@@ -241,6 +244,8 @@ class QpsolversBackend(Backend):
             return self._solve_daqp(problem, options, tol, settings)
         if self.thin and self.solver_name == "osqp" and problem.size:
             return self._solve_osqp(problem, options, tol, settings)
+        if self.thin and self.solver_name in _STEPS and problem.size:
+            return self._solve_stepped(problem, options, tol, settings)
         return self._solve_generic(problem, options, tol, settings)
 
     def _solve_daqp(self, problem: ForceProblem, options: BackendOptions, tol: float,
@@ -355,6 +360,52 @@ class QpsolversBackend(Backend):
         return ForceSolution(out, status_array(status), iters, build, solve, self.solver,
                              self.version())
 
+    def _solve_stepped(self, problem: ForceProblem, options: BackendOptions, tol: float,
+                       settings: dict[str, Any]) -> ForceSolution:
+        """Every sample through the solver's own API (:data:`_STEPS`), the generic path's rules.
+
+        A sample the solver calls solved (with a finite x) is checked for accuracy, once
+        for the batch; any other gets the solver's native status through
+        :data:`STATUS_MAP` (an inaccurate x is kept), or, for a solver without one
+        (quadprog), the phase-one verdict through qpsolvers, as in ``_solve_generic``.
+        """
+        t0 = time.perf_counter()
+        N, n = problem.size, problem.n
+        warm = bool(options.warm_start and self.capabilities.warm_start)
+        step = _STEPS[self.solver_name](problem, settings)
+        out = np.full((N, n), np.nan)
+        found = np.zeros(N, dtype=bool)
+        iters = np.zeros(N, dtype=int)
+        status = np.empty(N, dtype=object)
+        build = time.perf_counter() - t0
+        solve = 0.0
+        prev = None
+        table = STATUS_MAP.get(self.solver_name)
+        for i in range(N):
+            t = time.perf_counter()
+            x, ok, native, iters[i], b_t = step(i, prev if warm else None)
+            dt = time.perf_counter() - t
+            build += b_t
+            solve += dt - b_t
+            finite = x is not None and bool(np.all(np.isfinite(x)))
+            if ok and finite:
+                out[i] = x
+                found[i] = True
+                prev = out[i]
+            elif table is not None and native is not None:
+                st = lookup_status(table, native, self.solver_name)
+                status[i] = st.value
+                if st is Status.inaccurate and finite:
+                    out[i] = x  # an inaccurate answer is kept, and said to be inaccurate
+            else:
+                v = self._phase_one_violation(problem, i, settings)
+                status[i] = (Status.infeasible if (v is not None and v > 1e-7)
+                             else Status.failed).value
+        if found.any():
+            status[found] = accuracy_status(problem, out, tol)[found]
+        return ForceSolution(out, status_array(status), iters, build, solve, self.solver,
+                             self.version())
+
     def _solve_generic(self, problem: ForceProblem, options: BackendOptions, tol: float,
                        settings: dict[str, Any]) -> ForceSolution:
         """Every sample through ``qpsolvers.solve_problem``."""
@@ -401,6 +452,153 @@ class QpsolversBackend(Backend):
                     st = Status.infeasible if (v is not None and v > 1e-7) else Status.failed
             status.append(st)
         return ForceSolution(out, status_array(status), iters, build, solve, self.solver, self.version())
+
+
+# A thin path's per-sample step: (i, warm start or None) -> (x or None, solved, native
+# status or None, iterations, seconds of it spent building / updating the solver's data).
+_Step = Callable[[int, "np.ndarray | None"], tuple[Any, bool, Any, int, float]]
+
+
+def _quadprog_steps(problem: ForceProblem, settings: dict[str, Any]) -> _Step:
+    """``quadprog.solve_qp`` on rows stacked once, as qpsolvers' adapter calls it.
+
+    quadprog takes G = P, a = -q and C^T x >= b with the first ``meq`` rows equalities:
+    C = -[A; G]^T, b = -[b; h]. It raises ValueError when it finds no solution (no
+    native status: the phase-one verdict decides).
+    """
+    import quadprog
+
+    m = problem.A.shape[1]
+    P = np.eye(problem.n)
+    a = -linear_cost(problem)
+    C = -np.concatenate([problem.A, problem.G], axis=1).transpose(0, 2, 1)
+    bb = -np.concatenate([problem.b, problem.h], axis=1)
+
+    def step(i: int, init: np.ndarray | None) -> tuple[Any, bool, Any, int, float]:
+        try:
+            x, _, _, iterations, _, _ = quadprog.solve_qp(P, a[i], C[i], bb[i], m, **settings)
+        except ValueError:
+            return None, False, None, 0, 0.0
+        return x, True, None, int(np.sum(iterations)), 0.0
+
+    return step
+
+
+def _proxqp_steps(problem: ForceProblem, settings: dict[str, Any]) -> _Step:
+    """One ``proxqp.dense.QP`` for the batch: ``init`` once, ``update`` per sample.
+
+    Each update recomputes the preconditioner (``update_preconditioner=True``), as a new
+    ``init`` would; warm starts as :func:`_proxqp_solve` (``InitialGuess.WARM_START`` from
+    the last solution found, otherwise the default equality-constrained guess).
+    """
+    from proxsuite import proxqp
+
+    n, m, p = problem.n, problem.A.shape[1], problem.G.shape[1]
+    q = linear_cost(problem)
+    qp = proxqp.dense.QP(n, m, p)
+    for key, value in settings.items():
+        setattr(qp.settings, key, value)
+    cold = qp.settings.initial_guess
+    lower = np.full(p, -1e20)
+    inited = False
+
+    def step(i: int, init: np.ndarray | None) -> tuple[Any, bool, Any, int, float]:
+        nonlocal inited
+        t = time.perf_counter()
+        qp.settings.initial_guess = cold if init is None else proxqp.InitialGuess.WARM_START
+        if not inited:
+            qp.init(np.eye(n), q[i], problem.A[i], problem.b[i], problem.G[i], lower,
+                    problem.h[i])
+            inited = True
+        else:
+            qp.update(g=q[i], A=problem.A[i], b=problem.b[i], C=problem.G[i], u=problem.h[i],
+                      update_preconditioner=True)
+        b_t = time.perf_counter() - t
+        if init is None:
+            qp.solve()
+        else:
+            qp.solve(init, None, None)
+        info = qp.results.info
+        ok = info.status == proxqp.QPSolverOutput.PROXQP_SOLVED
+        return np.array(qp.results.x), ok, _enum_name(info.status), int(info.iter), b_t
+
+    return step
+
+
+def _piqp_steps(problem: ForceProblem, settings: dict[str, Any]) -> _Step:
+    """One ``piqp.DenseSolver`` for the batch: ``setup`` once, ``update`` per sample.
+
+    The data as qpsolvers' adapter passes it (equalities A x = b, G x <= h as the upper
+    bound ``h_u``, no box); PIQP recomputes its preconditioner on update by default.
+    """
+    import piqp
+
+    n = problem.n
+    q = np.ascontiguousarray(linear_cost(problem), dtype=float)
+    A = [np.asfortranarray(a) for a in problem.A]
+    G = [np.asfortranarray(g) for g in problem.G]
+    solver = piqp.DenseSolver()
+    for key, value in settings.items():
+        setattr(solver.settings, key, value)
+    solver.settings.verbose = False
+    inited = False
+
+    def step(i: int, init: np.ndarray | None) -> tuple[Any, bool, Any, int, float]:
+        nonlocal inited
+        t = time.perf_counter()
+        if not inited:
+            solver.setup(np.eye(n), q[i], A[i], problem.b[i], G[i], None, problem.h[i],
+                         None, None)
+            inited = True
+        else:
+            solver.update(c=q[i], A=A[i], b=problem.b[i], G=G[i], h_u=problem.h[i])
+        b_t = time.perf_counter() - t
+        st = solver.solve()
+        info = solver.result.info
+        return (np.array(solver.result.x), st == piqp.PIQP_SOLVED, _enum_name(info.status),
+                int(info.iter), b_t)
+
+    return step
+
+
+def _clarabel_steps(problem: ForceProblem, settings: dict[str, Any]) -> _Step:
+    """``clarabel.DefaultSolver`` per sample on [A; G] (zero cone, then nonnegative cone).
+
+    The sparsity pattern of every sample's [A; G] is found once for the batch and each
+    sample's matrix is built on it, as qpsolvers' adapter would build it (csc, zeros
+    dropped, P = I).
+    """
+    import clarabel
+    import scipy.sparse as sp
+
+    n, m, p = problem.n, problem.A.shape[1], problem.G.shape[1]
+    q = np.ascontiguousarray(linear_cost(problem), dtype=float)
+    M = np.concatenate([problem.A, problem.G], axis=1)
+    rhs = np.ascontiguousarray(np.concatenate([problem.b, problem.h], axis=1), dtype=float)
+    cones = [clarabel.ZeroConeT(m)] + ([clarabel.NonnegativeConeT(p)] if p else [])
+    P = sp.eye(n, format="csc")
+    opts = clarabel.DefaultSettings()
+    opts.verbose = False
+    for key, value in settings.items():
+        setattr(opts, key, value)
+
+    def step(i: int, init: np.ndarray | None) -> tuple[Any, bool, Any, int, float]:
+        t = time.perf_counter()
+        solver = clarabel.DefaultSolver(P, q[i], sp.csc_matrix(M[i]), rhs[i], cones, opts)
+        b_t = time.perf_counter() - t
+        res = solver.solve()
+        name = str(res.status)
+        return np.array(res.x), name == "Solved", name, int(res.iterations), b_t
+
+    return step
+
+
+_STEPS: dict[str, Callable[[ForceProblem, dict[str, Any]], _Step]] = {
+    "quadprog": _quadprog_steps,
+    "proxqp": _proxqp_steps,
+    "piqp": _piqp_steps,
+    "clarabel": _clarabel_steps,
+}
 
 
 def _proxqp_solve(prob: Any, init: np.ndarray | None, settings: dict[str, Any]) -> Any:

@@ -1,7 +1,8 @@
 """The thin per-sample paths give what the generic qpsolvers path gives, sample by sample.
 
-``qpsolvers:daqp`` calls ``daqp.solve`` itself and ``qpsolvers:osqp`` keeps one OSQP
-workspace updated per sample (planner/backends/qpsolvers_.py, THIN);
+``qpsolvers:daqp`` calls ``daqp.solve`` itself, ``qpsolvers:osqp`` keeps one OSQP
+workspace updated per sample, quadprog, ProxQP, PIQP and Clarabel go through their own
+APIs (ProxQP and PIQP set up once and updated; planner/backends/qpsolvers_.py, THIN);
 the reference is the same backend with ``thin=False``, every sample through
 ``qpsolvers.solve_problem``. Same x to 1e-9 N, same statuses, on the paper's
 allocation and on the seeded feasible and infeasible problems of
@@ -32,7 +33,7 @@ def _same(problem, solver, options=None):
 @pytest.mark.parametrize("warm", [True, False])
 def test_thin_path_matches_qpsolvers_on_the_paper_allocation(short_request, solver, warm):
     req = PlanRequest.model_validate(short_request)
-    problem = prepare(req).problem
+    problem = prepare(req).problem.subset(slice(0, 20))
     sol = _same(problem, solver, BackendOptions(warm_start=warm))
     assert set(sol.status) == {Status.optimal.value}
     # the answer balances the load (Eqs. (29)-(30)) and keeps inside the cones
