@@ -313,17 +313,16 @@ def direct_highs(problem: ForceProblem, settings: dict) -> Callable[[], np.ndarr
     """One ``highspy.Highs``: ``passModel`` of each sample's QP (built beforehand) + ``run``.
 
     HiGHS can change costs, bounds and coefficients in place, but ``passModel`` of a
-    prepared model is its direct way to swap a whole QP; either way it refactors.
+    prepared model is its direct way to swap a whole QP; either way it refactors. Every
+    sample is given its time limit anew (HiGHS's clock runs over all runs of one Highs).
     """
     import highspy
-    import qpsolvers
+
+    from planner.backends.qpsolvers_ import _highs_model
 
     n = problem.n
-    models = []
-    for i in range(problem.size):
-        prob = qpsolvers.Problem(np.eye(n), np.zeros(n), problem.G[i], problem.h[i],
-                                 problem.A[i], problem.b[i])
-        models.append(_highs_model(prob, highspy))
+    models = [_highs_model(highspy, np.eye(n), np.zeros(n), problem.G[i], problem.h[i],
+                           problem.A[i], problem.b[i]) for i in range(problem.size)]
     h = highspy.Highs()
     for key, value in settings.items():
         h.setOptionValue(key, value)
@@ -332,34 +331,13 @@ def direct_highs(problem: ForceProblem, settings: dict) -> Callable[[], np.ndarr
         out = np.empty((problem.size, n))
         for i, model in enumerate(models):
             h.passModel(model)
+            # HiGHS's clock runs over all runs of one Highs: the limit per sample, as the backend
+            h.setOptionValue("time_limit", h.getRunTime() + settings["time_limit"])
             h.run()
             out[i] = h.getSolution().col_value
         return out
 
     return run
-
-
-def _highs_model(prob: object, highspy: object) -> object:
-    """The ``HighsModel`` of a QP, as planner.backends.qpsolvers_._highs_solve builds it."""
-    import scipy.sparse as spa
-
-    inf = highspy.kHighsInf
-    n = prob.P.shape[0]
-    M = spa.csc_matrix(np.vstack([prob.G, prob.A]))
-    model = highspy.HighsModel()
-    lp = model.lp_
-    lp.num_col_, lp.num_row_ = n, M.shape[0]
-    lp.col_cost_ = np.asarray(prob.q, dtype=float)
-    lp.col_lower_, lp.col_upper_ = np.full(n, -inf), np.full(n, inf)
-    lp.row_lower_ = np.concatenate([np.full(prob.G.shape[0], -inf), prob.b])
-    lp.row_upper_ = np.concatenate([prob.h, prob.b])
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = M.indptr, M.indices, M.data
-    lp.a_matrix_.num_row_, lp.a_matrix_.num_col_ = M.shape
-    H = spa.tril(spa.csc_matrix(prob.P), format="csc")
-    model.hessian_.dim_ = n
-    model.hessian_.start_, model.hessian_.index_, model.hessian_.value_ = H.indptr, H.indices, H.data
-    return model
 
 
 def cvxpy_floor(problem: ForceProblem, solver: str, options: BackendOptions,

@@ -10,16 +10,22 @@ followed by a phase-one problem on the same solver (minimise the total
 violation of the inequality rows, which is always feasible): a positive
 minimum certifies infeasibility, otherwise the status is ``failed``.
 
-Thin path: ``qpsolvers:daqp`` calls ``daqp.solve`` itself per sample, on rows
-``[G; A]`` stacked once for the whole batch (``sense`` 5 marks the equalities), the
-very call qpsolvers' daqp adapter makes, with the same settings table and
-statuses; it skips qpsolvers' per-call ``Problem`` checks and conversions, which
-cost 18-25x the solve (bench/bench_backends.py). The phase-one diagnosis of a failed
-sample still goes through qpsolvers. ``qpsolvers:osqp`` sets one OSQP workspace up
-for the batch and updates q, l, u and the values of A per sample (one sparsity
-pattern, the union of the samples'), instead of a new workspace per sample. Both
-give what the generic path (``QpsolversBackend(solver, thin=False)``) gives, to
-1e-9 N (tests/planner/test_thin_backends.py).
+Thin paths (:data:`THIN`, the default; ``QpsolversBackend(solver, thin=False)`` is the
+generic path, every sample through ``qpsolvers.solve_problem``, kept as their reference):
+each solver is called through its own API with the data qpsolvers' adapter would give
+it, the same settings table, warm start and statuses, skipping qpsolvers' per-call
+``Problem`` checks and conversions (bench/bench_backends.py measures both against the
+solver driven directly). ``qpsolvers:daqp`` calls ``daqp.solve`` per sample on rows
+``[G; A]`` stacked once for the whole batch (``sense`` 5 marks the equalities).
+``qpsolvers:osqp`` sets one OSQP workspace up for the batch and updates q, l, u and the
+values of A per sample (one sparsity pattern, the union of the samples'). ProxQP
+(``proxqp.dense.QP``) and PIQP (``piqp.DenseSolver``) are set up once and updated per
+sample, preconditioner recomputed as a new set-up would; HiGHS keeps one ``Highs`` with
+its options and is passed each sample's model. quadprog, Clarabel, SCS and ECOS take a
+new problem per sample (quadprog and ECOS keep no workspace, SCS's can update only b and
+c, Clarabel's update of A was no faster than a new solver), built from arrays stacked once (:data:`_STEPS`). A failed sample of a solver without a native status
+(daqp, quadprog) still gets its phase-one diagnosis through qpsolvers. All give what the
+generic path gives, to 1e-9 N, with the same statuses (tests/planner/test_thin_backends.py).
 """
 
 from __future__ import annotations
@@ -50,7 +56,7 @@ from planner.models import BackendOptions
 from planner.status import Status
 
 # Solvers called through their own API per sample (see the module docstring).
-THIN = {"daqp", "osqp", "quadprog", "proxqp", "piqp", "clarabel"}
+THIN = {"daqp", "osqp", "quadprog", "proxqp", "piqp", "clarabel", "scs", "ecos", "highs"}
 
 WARM = {"osqp", "proxqp", "piqp", "daqp", "scs", "highs"}
 
@@ -459,6 +465,23 @@ class QpsolversBackend(Backend):
 _Step = Callable[[int, "np.ndarray | None"], tuple[Any, bool, Any, int, float]]
 
 
+def _csc_batch(M: np.ndarray) -> Callable[[int], Any]:
+    """Return i -> sample i of the (N, r, c) stack M as a scipy csc matrix.
+
+    The sparsity pattern is the union of the samples' nonzeros, found once; each sample's
+    matrix is its values on that pattern (an entry zero in this sample but not in another
+    is kept as an explicit zero).
+    """
+    import scipy.sparse as sp
+
+    _, r, c = M.shape
+    cols, rows = np.nonzero(np.any(M != 0.0, axis=0).T)  # CSC order: by column, then row
+    values = np.ascontiguousarray(M[:, rows, cols], dtype=float)
+    indices = rows.astype(np.int32)
+    indptr = np.r_[0, np.cumsum(np.bincount(cols, minlength=c))].astype(np.int32)
+    return lambda i: sp.csc_matrix((values[i], indices, indptr), shape=(r, c))
+
+
 def _quadprog_steps(problem: ForceProblem, settings: dict[str, Any]) -> _Step:
     """``quadprog.solve_qp`` on rows stacked once, as qpsolvers' adapter calls it.
 
@@ -564,9 +587,8 @@ def _piqp_steps(problem: ForceProblem, settings: dict[str, Any]) -> _Step:
 def _clarabel_steps(problem: ForceProblem, settings: dict[str, Any]) -> _Step:
     """``clarabel.DefaultSolver`` per sample on [A; G] (zero cone, then nonnegative cone).
 
-    The sparsity pattern of every sample's [A; G] is found once for the batch and each
-    sample's matrix is built on it, as qpsolvers' adapter would build it (csc, zeros
-    dropped, P = I).
+    qpsolvers' adapter's data (P = I, csc); each sample's [A; G] on the union sparsity
+    pattern of the batch (:func:`_csc_batch`).
     """
     import clarabel
     import scipy.sparse as sp
@@ -575,6 +597,7 @@ def _clarabel_steps(problem: ForceProblem, settings: dict[str, Any]) -> _Step:
     q = np.ascontiguousarray(linear_cost(problem), dtype=float)
     M = np.concatenate([problem.A, problem.G], axis=1)
     rhs = np.ascontiguousarray(np.concatenate([problem.b, problem.h], axis=1), dtype=float)
+    matrix = _csc_batch(M)
     cones = [clarabel.ZeroConeT(m)] + ([clarabel.NonnegativeConeT(p)] if p else [])
     P = sp.eye(n, format="csc")
     opts = clarabel.DefaultSettings()
@@ -584,11 +607,139 @@ def _clarabel_steps(problem: ForceProblem, settings: dict[str, Any]) -> _Step:
 
     def step(i: int, init: np.ndarray | None) -> tuple[Any, bool, Any, int, float]:
         t = time.perf_counter()
-        solver = clarabel.DefaultSolver(P, q[i], sp.csc_matrix(M[i]), rhs[i], cones, opts)
+        solver = clarabel.DefaultSolver(P, q[i], matrix(i), rhs[i], cones, opts)
         b_t = time.perf_counter() - t
         res = solver.solve()
         name = str(res.status)
         return np.array(res.x), name == "Solved", name, int(res.iterations), b_t
+
+    return step
+
+
+def _scs_steps(problem: ForceProblem, settings: dict[str, Any]) -> _Step:
+    """``scs.solve`` per sample on the data qpsolvers' adapter builds.
+
+    P = I, A = [A; G] (csc, zeros dropped), b = [b; h], the zero cone then the
+    nonnegative cone; the warm start is the last solution found (``x``). SCS's
+    workspace can update only b and c, and A changes from sample to sample here.
+    """
+    import scipy.sparse as sp
+    import scs
+
+    n, m, p = problem.n, problem.A.shape[1], problem.G.shape[1]
+    q = np.ascontiguousarray(linear_cost(problem), dtype=float)
+    M = np.concatenate([problem.A, problem.G], axis=1)
+    rhs = np.ascontiguousarray(np.concatenate([problem.b, problem.h], axis=1), dtype=float)
+    cone = {"z": m, "l": p} if p else {"z": m}
+    P = sp.eye(n, format="csc")
+
+    def step(i: int, init: np.ndarray | None) -> tuple[Any, bool, Any, int, float]:
+        t = time.perf_counter()
+        data: dict[str, Any] = {"P": P, "c": q[i], "A": sp.csc_matrix(M[i]), "b": rhs[i]}
+        if init is not None:
+            data["x"] = init
+        b_t = time.perf_counter() - t
+        res = scs.solve(data, cone, verbose=False, **settings)
+        info = res["info"]
+        return (res["x"], int(info["status_val"]) == 1, scs_.status_name(info["status_val"]),
+                int(info["iter"]), b_t)
+
+    return step
+
+
+def _ecos_steps(problem: ForceProblem, settings: dict[str, Any]) -> _Step:
+    """``ecos.solve`` per sample on qpsolvers' SOCP of the QP, in units of the load.
+
+    The SOCP of ``qpsolvers.conversions.socp_from_qp`` with P = I (so L = I), stacked
+    once for the batch: variables (x, t), minimise t subject to G x <= h (``l`` rows), the
+    cone ||(x, (1 + q.x - t) / sqrt 2)|| <= (1 - q.x + t) / sqrt 2, i.e.
+    t >= |x|^2 / 2 + q.x (``q``: n + 2 rows (q, -1) / sqrt 2, (-I, 0), (-q, 1) / sqrt 2,
+    right-hand side (1 / sqrt 2, 0, 1 / sqrt 2)), and A x = b. Each sample is divided by its load
+    scale s (:func:`planner.backends.ecos_.load_scale`), tolerances divided by s
+    (:func:`planner.backends.ecos_.scaled_settings`), as ``_solve_generic`` sends it;
+    matrices on the batch's union pattern (:func:`_csc_batch`). ECOS keeps no workspace.
+    """
+    import ecos
+
+    N, n, m, p = problem.size, problem.n, problem.A.shape[1], problem.G.shape[1]
+    s = np.maximum(1.0, np.maximum(np.abs(problem.b).max(axis=1, initial=0.0),
+                                   np.abs(problem.h).max(axis=1, initial=0.0)))
+    q = linear_cost(problem) / s[:, None]
+    r = 1.0 / np.sqrt(2.0)
+    G = np.zeros((N, p + n + 2, n + 1))
+    G[:, :p, :n] = problem.G
+    G[:, p, :n], G[:, p, n] = r * q, -r
+    G[:, p + 1:p + 1 + n, :n] = -np.eye(n)
+    G[:, p + n + 1, :n], G[:, p + n + 1, n] = -r * q, r
+    h = np.zeros((N, p + n + 2))
+    h[:, :p] = problem.h / s[:, None]
+    h[:, p], h[:, p + n + 1] = r, r
+    A = np.concatenate([problem.A, np.zeros((N, m, 1))], axis=2)
+    b = np.ascontiguousarray(problem.b / s[:, None])
+    c = np.r_[np.zeros(n), 1.0]
+    G_of, A_of = _csc_batch(G), _csc_batch(A)
+    dims = {"q": [n + 2], "l": p}
+
+    def step(i: int, init: np.ndarray | None) -> tuple[Any, bool, Any, int, float]:
+        t = time.perf_counter()
+        s_i = float(s[i])
+        opts = ecos_.scaled_settings(settings, s_i) if s_i != 1.0 else settings
+        G_i, A_i = G_of(i), A_of(i)
+        b_t = time.perf_counter() - t
+        res = ecos.solve(c, G_i, h[i], dims, A_i, b[i], verbose=False, **opts)
+        flag = int(res["info"]["exitFlag"])
+        return np.asarray(res["x"][:-1]) * s_i, flag == 0, flag, int(res["info"]["iter"]), b_t
+
+    return step
+
+
+def _highs_steps(problem: ForceProblem, settings: dict[str, Any]) -> _Step:
+    """One ``highspy.Highs`` and one ``HighsModel`` for the batch, refilled per sample.
+
+    The model is the one :func:`_highs_solve` builds (:func:`_highs_model`: rows G x <= h,
+    then A x = b; Hessian tril(P) = I), built once; per sample its costs, row bounds and
+    matrix values (on the batch's union sparsity pattern) are replaced and it is passed
+    to HiGHS again. Its model status is the native status. The time limit [s] holds per
+    sample, as on a new ``Highs``.
+    """
+    import highspy
+
+    N, n, p = problem.size, problem.n, problem.G.shape[1]
+    q = np.ascontiguousarray(linear_cost(problem), dtype=float)
+    M = np.concatenate([problem.G, problem.A], axis=1)  # rows as _highs_model stacks them
+    cols, rows = np.nonzero(np.any(M != 0.0, axis=0).T)  # CSC order: by column, then row
+    values = np.ascontiguousarray(M[:, rows, cols], dtype=float)
+    start = np.r_[0, np.cumsum(np.bincount(cols, minlength=n))].astype(np.int32)
+    inf = highspy.kHighsInf
+    lower = np.ascontiguousarray(np.concatenate([np.full((N, p), -inf), problem.b], axis=1))
+    upper = np.ascontiguousarray(np.concatenate([problem.h, problem.b], axis=1), dtype=float)
+    model = _highs_model(highspy, np.eye(n), q[0], problem.G[0] if p else None,
+                         problem.h[0] if p else None, problem.A[0], problem.b[0])
+    lp = model.lp_
+    lp.a_matrix_.start_, lp.a_matrix_.index_ = start, rows.astype(np.int32)
+    optimal = highspy.HighsModelStatus.kOptimal
+    limit = float(settings["time_limit"])  # SETTINGS["highs"] always passes one [s]
+    h: Any = None
+
+    def step(i: int, init: np.ndarray | None) -> tuple[Any, bool, Any, int, float]:
+        nonlocal h
+        t = time.perf_counter()
+        lp.col_cost_, lp.row_lower_, lp.row_upper_ = q[i], lower[i], upper[i]
+        lp.a_matrix_.value_ = values[i]
+        with _quiet_first_highs("highs"):  # its banner, on first use
+            if h is None:
+                h = highspy.Highs()
+                for key, value in settings.items():
+                    h.setOptionValue(key, value)
+            h.passModel(model)
+            # HiGHS (< 2.0) checks time_limit against the clock of all runs of one Highs
+            # (its issues 1331 and 1477): the limit is set from the clock's reading.
+            h.setOptionValue("time_limit", h.getRunTime() + limit)
+            b_t = time.perf_counter() - t
+            h.run()
+        status = h.getModelStatus()
+        return (np.array(h.getSolution().col_value), status == optimal, _enum_name(status),
+                max(0, h.getInfo().qp_iteration_count), b_t)
 
     return step
 
@@ -598,6 +749,9 @@ _STEPS: dict[str, Callable[[ForceProblem, dict[str, Any]], _Step]] = {
     "proxqp": _proxqp_steps,
     "piqp": _piqp_steps,
     "clarabel": _clarabel_steps,
+    "scs": _scs_steps,
+    "ecos": _ecos_steps,
+    "highs": _highs_steps,
 }
 
 
@@ -647,28 +801,8 @@ def _highs_solve(prob: Any, settings: dict[str, Any]) -> Any:
     """
     import highspy
     import qpsolvers
-    import scipy.sparse as spa
 
-    inf = highspy.kHighsInf
-    n = prob.P.shape[0]
-    rows = [m for m in (prob.G, prob.A) if m is not None]
-    lower = ([np.full(prob.G.shape[0], -inf)] if prob.G is not None else []) + (
-        [prob.b] if prob.A is not None else [])
-    upper = ([prob.h] if prob.G is not None else []) + ([prob.b] if prob.A is not None else [])
-    M = spa.csc_matrix(np.vstack(rows)) if rows else spa.csc_matrix((0, n))
-    model = highspy.HighsModel()
-    lp = model.lp_
-    lp.num_col_, lp.num_row_ = n, M.shape[0]
-    lp.col_cost_ = np.asarray(prob.q, dtype=float)
-    lp.col_lower_, lp.col_upper_ = np.full(n, -inf), np.full(n, inf)
-    lp.row_lower_ = np.concatenate(lower) if lower else np.zeros(0)
-    lp.row_upper_ = np.concatenate(upper) if upper else np.zeros(0)
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = M.indptr, M.indices, M.data
-    lp.a_matrix_.num_row_, lp.a_matrix_.num_col_ = M.shape
-    H = spa.tril(spa.csc_matrix(prob.P), format="csc")
-    model.hessian_.dim_ = n
-    model.hessian_.start_, model.hessian_.index_, model.hessian_.value_ = H.indptr, H.indices, H.data
+    model = _highs_model(highspy, prob.P, prob.q, prob.G, prob.h, prob.A, prob.b)
     h = highspy.Highs()
     for key, value in settings.items():
         h.setOptionValue(key, value)
@@ -684,6 +818,39 @@ def _highs_solve(prob: Any, settings: dict[str, Any]) -> Any:
     sol.extras = {"model_status": status, "iterations": max(0, h.getInfo().qp_iteration_count)}
     sol.build_time, sol.solve_time = t1 - t0, t2 - t1
     return sol
+
+
+def _highs_model(highspy: Any, P: np.ndarray, q: np.ndarray, G: np.ndarray | None,
+                 h: np.ndarray | None, A: np.ndarray | None, b: np.ndarray | None) -> Any:
+    """Return the ``highspy.HighsModel`` of a QP: rows G x <= h and A x = b, tril(P) as Hessian."""
+    import scipy.sparse as spa
+
+    inf = highspy.kHighsInf
+    n = P.shape[0]
+    rows = [m for m in (G, A) if m is not None]
+    lower: list[np.ndarray] = []
+    upper: list[np.ndarray] = []
+    if G is not None and h is not None:
+        lower.append(np.full(G.shape[0], -inf))
+        upper.append(h)
+    if A is not None and b is not None:
+        lower.append(b)
+        upper.append(b)
+    M = spa.csc_matrix(np.vstack(rows)) if rows else spa.csc_matrix((0, n))
+    model = highspy.HighsModel()
+    lp = model.lp_
+    lp.num_col_, lp.num_row_ = n, M.shape[0]
+    lp.col_cost_ = np.asarray(q, dtype=float)
+    lp.col_lower_, lp.col_upper_ = np.full(n, -inf), np.full(n, inf)
+    lp.row_lower_ = np.concatenate(lower) if lower else np.zeros(0)
+    lp.row_upper_ = np.concatenate(upper) if upper else np.zeros(0)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = M.indptr, M.indices, M.data
+    lp.a_matrix_.num_row_, lp.a_matrix_.num_col_ = M.shape
+    H = spa.tril(spa.csc_matrix(P), format="csc")
+    model.hessian_.dim_ = n
+    model.hessian_.start_, model.hessian_.index_, model.hessian_.value_ = H.indptr, H.indices, H.data
+    return model
 
 
 _HIGHS_GREETED = False

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from bench.bench_agreement import cases
-from planner.backends.qpsolvers_ import THIN, QpsolversBackend
+from planner.backends.qpsolvers_ import THIN, WARM, QpsolversBackend
 from planner.models import BackendOptions, PlanRequest
 from planner.planning import prepare
 from planner.status import Status
@@ -29,8 +29,9 @@ def _same(problem, solver, options=None):
     return a
 
 
-@pytest.mark.parametrize("solver", sorted(THIN))
-@pytest.mark.parametrize("warm", [True, False])
+# warm start on and off; off only where the solver takes one (WARM)
+@pytest.mark.parametrize(("solver", "warm"), [(s, True) for s in sorted(THIN)]
+                         + [(s, False) for s in sorted(THIN & WARM)])
 def test_thin_path_matches_qpsolvers_on_the_paper_allocation(short_request, solver, warm):
     req = PlanRequest.model_validate(short_request)
     problem = prepare(req).problem.subset(slice(0, 20))
@@ -59,3 +60,12 @@ def test_thin_path_takes_an_empty_batch(short_request, solver):
     problem = prepare(PlanRequest.model_validate(short_request)).problem.subset(slice(0, 0))
     sol = QpsolversBackend(solver).solve(problem)
     assert sol.x.shape == (0, problem.n) and sol.status.shape == (0,)
+
+
+def test_thin_highs_time_limit_holds_per_sample(paper_request):
+    # HiGHS's clock runs over all runs of one Highs object (its issues 1331, 1477); the thin
+    # path keeps one for the batch, so a 0.15 s limit must still apply to each sample:
+    # 300 samples together run longer than that on a loaded machine, none alone comes near.
+    problem = prepare(PlanRequest.model_validate(paper_request)).problem.subset(slice(0, 300))
+    sol = QpsolversBackend("highs").solve(problem, BackendOptions(time_limit_s=0.15))
+    assert set(sol.status) == {Status.optimal.value}
