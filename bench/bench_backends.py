@@ -1,25 +1,32 @@
 """Per-sample backends against their solver called directly on the same data, as ratios.
 
 Issue 13, goal 3: a per-sample backend within 3x of its solver driven directly
-(set up once, updated per sample where the solver allows), and ``qpsolvers:daqp``
+(set up once, updated per sample where the solver allows), ``qpsolvers:daqp``
 under 39 us/sample (Drake's ``MathematicalProgram`` with OSQP and
-``UpdateCoefficients``, the peer figure of the issue).
+``UpdateCoefficients``, the peer figure of the issue), and the cvxpy backends within
+1.5x of cvxpy's own per-solve floor.
 
 The problem is the paper plan's allocation (``planner.planning.prepare`` on
-``examples/paper.json``), its first ``--samples`` samples. Each backend's time is the
-whole ``Backend.solve`` (statuses, accuracy checks included); the direct solver's
-is the loop of its own calls on data stacked beforehand:
+``examples/paper.json``), its first ``--samples`` samples (``--slow-samples`` for HiGHS,
+SCS, ECOS and cvxpy). Each backend's time is the whole ``Backend.solve`` (statuses,
+accuracy checks included); the direct solver's is the loop of its own calls on data
+stacked beforehand, with the backend's settings (``direct_*``): daqp ``daqp.solve``;
+OSQP, ProxQP, PIQP set up once and updated per sample; quadprog ``solve_qp``; Clarabel
+a ``DefaultSolver`` per sample (its update was no faster); SCS ``scs.SCS`` per sample
+(it cannot update A); ECOS ``ecos.solve`` on the SOCP qpsolvers builds, in load units;
+HiGHS one ``Highs`` and ``passModel`` of prepared models.
 
-- daqp: ``daqp.solve(H, f, [G; A], [h; b], -1e30, sense)`` per sample;
-- OSQP: one ``osqp.OSQP().setup`` on the union sparsity pattern of ``[G; A]``, then
-  ``update(q, l, u, Ax)`` and ``solve`` per sample, with the backend's settings.
+qpsolvers rows: the thin path (the default backend), the generic path
+(``QpsolversBackend(solver, thin=False)``, every sample through
+``qpsolvers.solve_problem``, the "before") and the direct solver. cvxpy rows: the
+backend, the old path (``CvxpyBackend(solver, thin=False)``), cvxpy's floor (a
+hand-written loop of ``param.value = ...; Problem.solve`` on one parameterised problem,
+:func:`cvxpy_floor`), the floor's parameter update and canonicalisation alone, and the
+solver called directly (for context). All of a row run side by side in one process, in
+alternation; medians of ``--repeat`` (>= 5) rounds, each ratio the median of the
+rounds' ratios, printed against its goal.
 
-Both run side by side in one process, in alternation; medians of ``--repeat`` (>= 5)
-rounds, the ratio being the median of the rounds' ratios. The rows
-``(qpsolvers)`` are the same backends with ``thin=False`` (every sample through
-``qpsolvers.solve_problem``, as before the thin paths), for the before/after ratio.
-
-    python -m bench.bench_backends [--samples 2000] [--repeat 5]
+    python -m bench.bench_backends [--samples 1000] [--slow-samples 200] [--repeat 5]
 """
 
 from __future__ import annotations
@@ -48,37 +55,12 @@ CVXPY_GOAL = 1.5
 DRAKE_US = 39.0
 
 
-def _paired_medians(a: Callable[[], object], b: Callable[[], object], repeat: int
-                    ) -> tuple[float, float, float]:
-    """Medians of a's and b's wall times [s] and of their ratio, timed in alternation.
-
-    One warm-up each, then ``repeat`` rounds of a then b, garbage collector paused: the
-    load of the shared machine falls on both alike, and the ratio is taken round by round.
-    """
-    a()
-    b()
-    gc.collect()
-    gc.disable()
-    try:
-        ta, tb = [], []
-        for _ in range(repeat):
-            t = time.perf_counter()
-            a()
-            ta.append(time.perf_counter() - t)
-            t = time.perf_counter()
-            b()
-            tb.append(time.perf_counter() - t)
-    finally:
-        gc.enable()
-    return (statistics.median(ta), statistics.median(tb),
-            statistics.median(x / y for x, y in zip(ta, tb, strict=True)))
-
-
 def _rounds(fns: list[Callable[[], object]], repeat: int) -> tuple[list[float], list[float]]:
-    """Median wall time [s] of each of ``fns`` and median ratio of each to the last one.
+    """Return the median wall time [s] of each of ``fns`` and its median ratio to the last one.
 
-    As :func:`_paired_medians`, for any number: one warm-up each, then ``repeat``
-    rounds of all of them in turn, garbage collector paused; ratios round by round.
+    One warm-up each, then ``repeat`` rounds of all of them in turn, garbage collector
+    paused: the load of the shared machine falls on all alike, and the ratios are taken
+    round by round.
     """
     for f in fns:
         f()
