@@ -23,6 +23,7 @@ INSTALLED = sorted(SOLVERS)
 
 def _same(a, b):
     assert list(a.status) == list(b.status)
+    assert list(a.iterations) == list(b.iterations)  # the same solves, warm or cold alike
     assert np.array_equal(np.isnan(a.x), np.isnan(b.x))
     ok = ~np.isnan(a.x)
     assert np.abs(a.x[ok] - b.x[ok]).max(initial=0.0) <= 1e-9
