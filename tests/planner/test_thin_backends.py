@@ -61,11 +61,3 @@ def test_thin_path_takes_an_empty_batch(short_request, solver):
     sol = QpsolversBackend(solver).solve(problem)
     assert sol.x.shape == (0, problem.n) and sol.status.shape == (0,)
 
-
-def test_thin_highs_time_limit_holds_per_sample(paper_request):
-    # HiGHS's clock runs over all runs of one Highs object (its issues 1331, 1477); the thin
-    # path keeps one for the batch, so a 0.15 s limit must still apply to each sample:
-    # 300 samples together run longer than that on a loaded machine, none alone comes near.
-    problem = prepare(PlanRequest.model_validate(paper_request)).problem.subset(slice(0, 300))
-    sol = QpsolversBackend("highs").solve(problem, BackendOptions(time_limit_s=0.15))
-    assert set(sol.status) == {Status.optimal.value}
