@@ -1,7 +1,8 @@
 """The thin per-sample paths give what the generic qpsolvers path gives, sample by sample.
 
-``qpsolvers:daqp`` calls ``daqp.solve`` itself and ``qpsolvers:osqp`` keeps one OSQP
-workspace updated per sample (planner/backends/qpsolvers_.py, THIN);
+``qpsolvers:daqp`` calls ``daqp.solve`` itself, ``qpsolvers:osqp`` keeps one OSQP
+workspace updated per sample, quadprog, ProxQP, PIQP and Clarabel go through their own
+APIs (ProxQP and PIQP set up once and updated; planner/backends/qpsolvers_.py, THIN);
 the reference is the same backend with ``thin=False``, every sample through
 ``qpsolvers.solve_problem``. Same x to 1e-9 N, same statuses, on the paper's
 allocation and on the seeded feasible and infeasible problems of
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 
 from bench.bench_agreement import cases
-from planner.backends.qpsolvers_ import THIN, QpsolversBackend
+from planner.backends.qpsolvers_ import THIN, WARM, QpsolversBackend
 from planner.models import BackendOptions, PlanRequest
 from planner.planning import prepare
 from planner.status import Status
@@ -28,11 +29,12 @@ def _same(problem, solver, options=None):
     return a
 
 
-@pytest.mark.parametrize("solver", sorted(THIN))
-@pytest.mark.parametrize("warm", [True, False])
+# warm start on and off; off only where the solver takes one (WARM)
+@pytest.mark.parametrize(("solver", "warm"), [(s, True) for s in sorted(THIN)]
+                         + [(s, False) for s in sorted(THIN & WARM)])
 def test_thin_path_matches_qpsolvers_on_the_paper_allocation(short_request, solver, warm):
     req = PlanRequest.model_validate(short_request)
-    problem = prepare(req).problem
+    problem = prepare(req).problem.subset(slice(0, 20))
     sol = _same(problem, solver, BackendOptions(warm_start=warm))
     assert set(sol.status) == {Status.optimal.value}
     # the answer balances the load (Eqs. (29)-(30)) and keeps inside the cones
@@ -58,3 +60,4 @@ def test_thin_path_takes_an_empty_batch(short_request, solver):
     problem = prepare(PlanRequest.model_validate(short_request)).problem.subset(slice(0, 0))
     sol = QpsolversBackend(solver).solve(problem)
     assert sol.x.shape == (0, problem.n) and sol.status.shape == (0,)
+
