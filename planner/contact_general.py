@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from planner.contact_circle import ContactPlan, _branch, circle_closed_form
-from planner.grasp import e12, friction_angles
+from planner.grasp import critical_force, e12, friction_angles
 from planner.plane import perp, rotate, unit
 from planner.shapes import Circle, SupportShape
 
@@ -79,6 +79,29 @@ def residual_and_jacobian(shape: SupportShape, z, f_r, m_r, f_cc, phi_o, critica
                      zero, -_dot(n2, e)], axis=1)
     J[:, 3, :] = np.where(c2[:, None], row2, row1)
     return r, J
+
+
+def residual_phi_o_rate(shape: SupportShape, z, phi_o, critical):
+    """Return d r / d phi_O, the residual of Eqs. (31)-(33) differentiated in phi_O [N/rad, N m/rad].
+
+    The body turns under fixed palm angles: psi_i = phi_i - phi_O + pi falls, and the
+    contact offset rho_i = R(phi_O) b(psi_i) turns with the body, so
+    d rho_i / d phi_O = perp(rho_i) - d rho_i / d phi. Eq. (31) does not depend on phi_O;
+    Eq. (32) changes by -(F_1 h''(psi_1) + F_2 h''(psi_2)); Eq. (33) through e12. Exact,
+    so the second derivative of the contacts does not difference a difference.
+    """
+    phi1, phi2, F1, F2 = z.T
+    n1, rho1, drho1, psi1 = contact_geometry(shape, phi1, phi_o)
+    n2, rho2, drho2, psi2 = contact_geometry(shape, phi2, phi_o)
+    d = rho2 - rho1
+    dn = np.linalg.norm(d, axis=1)
+    e = d / dn[:, None]
+    dd = (perp(rho2) - drho2) - (perp(rho1) - drho1)
+    de = (dd - _dot(e, dd)[:, None] * e) / dn[:, None]
+    out = np.zeros((len(z), 4))
+    out[:, 2] = -(F1 * shape.h(psi1, 2) + F2 * shape.h(psi2, 2))  # Eq. (32)
+    out[:, 3] = np.where(np.asarray(critical) == 1, -F2 * _dot(n2, de), F1 * _dot(n1, de))  # Eq. (33)
+    return out
 
 
 def _newton(shape, z0, f_r, m_r, f_cc, phi_o, critical):
@@ -149,50 +172,48 @@ def _solve_exact(shape, z0, fr, mr, fc, po):
     return z, ok, crit
 
 
-def forces_at_contacts(shape, phi1, phi2, f_r, m_r, f_cc, phi_o, critical: int = 0):
-    """Solve for the unique forces at given contacts: balance (29)-(30) and f_crit . e12 = f_cc.
+#: Friction coefficient of the cones the closed-form split is built with (89.94 deg): loose
+#: enough that they never bind where the fallback can win, so the split is fixed by the
+#: balance and the critical-force rows alone.
+_SPLIT_MU = 1e3
 
-    Returns f1, f2 (N, 2), e12 (N, 2). ``critical`` 0 imposes f_1.e12 = f_cc, 1
-    imposes -f_2.e12 = f_cc.
+
+def _split(shape, phi1, phi2, f_r, m_r, f_cc, phi_o):
+    """Return the unique forces at given contacts, by the closed-form allocation (Section 3.1).
+
+    Balance (29)-(30) about r_O at rho_1, rho_2 and min(f_1.e12, -f_2.e12) = f_cc^d
+    (Eqs. (19), (33)-(34)): the planner's one two-contact split,
+    :class:`planner.backends.closed_form.ClosedForm`, with cones too wide to bind.
+    Returns f1, f2 (K, 2) [N] (nan where the split does not exist) and e12 (K, 2).
     """
-    n = len(phi1)
-    _, rho1, *_ = contact_geometry(shape, phi1, phi_o)
-    _, rho2, *_ = contact_geometry(shape, phi2, phi_o)
-    e = e12(rho1, rho2)
-    A = np.zeros((n, 4, 4))
-    A[:, 0, 0] = A[:, 1, 1] = A[:, 0, 2] = A[:, 1, 3] = 1.0
-    A[:, 2, 0], A[:, 2, 1] = -rho1[:, 1], rho1[:, 0]
-    A[:, 2, 2], A[:, 2, 3] = -rho2[:, 1], rho2[:, 0]
-    if critical == 0:
-        A[:, 3, :2] = e
-    else:
-        A[:, 3, 2:] = -e
-    b = np.column_stack([f_r, m_r, f_cc])
-    x = np.linalg.solve(A, b[..., None])[..., 0]
-    return x[:, :2], x[:, 2:], e
+    from planner.backends.closed_form import ClosedForm  # the fallback only
+    from planner.force_problem import build_problem
+
+    n1, rho1, *_ = contact_geometry(shape, phi1, phi_o)
+    n2, rho2, *_ = contact_geometry(shape, phi2, phi_o)
+    problem = build_problem(np.stack([rho1, rho2], axis=1), np.stack([n1, n2], axis=1),
+                            np.full(2, _SPLIT_MU), f_r, np.asarray(m_r, dtype=float)[:, None],
+                            critical_force=f_cc)
+    x = ClosedForm().solve(problem).x
+    return x[:, :2], x[:, 2:], e12(rho1, rho2)
 
 
 def _minimax_objective(shape, P, f_r, m_r, f_cc, phi_o):
     """max(|alpha_1|, |alpha_2|) at candidate contact pairs P (K, 2), either contact critical.
 
-    Infinite where Eq. (34) fails for both designations or a normal force is not positive.
+    Infinite where the split has no positive normal forces with min(f_1.e12, -f_2.e12) = f_cc^d.
     """
     K = len(P)
-    best = np.full(K, np.inf)
-    fr = np.broadcast_to(f_r, (K, 2))
-    for critical in (0, 1):
-        with np.errstate(all="ignore"):
-            try:
-                f1, f2, e = forces_at_contacts(shape, P[:, 0], P[:, 1], fr, np.full(K, m_r),
-                                               np.full(K, f_cc), np.full(K, phi_o), critical)
-            except np.linalg.LinAlgError:
-                continue
-            n1, n2 = unit(P[:, 0]), unit(P[:, 1])
-            a = np.maximum(np.abs(friction_angles(f1, n1)), np.abs(friction_angles(f2, n2)))
-            other = _dot(-f2, e) if critical == 0 else _dot(f1, e)
-            ok = (other >= f_cc * (1 - 1e-9)) & (_dot(f1, n1) > 0) & (_dot(f2, n2) > 0)
-        best = np.where(ok & np.isfinite(a) & (a < best), a, best)
-    return best
+    fr = np.ascontiguousarray(np.broadcast_to(f_r, (K, 2)), dtype=float)
+    with np.errstate(all="ignore"):
+        f1, f2, e = _split(shape, P[:, 0], P[:, 1], fr, np.full(K, m_r), np.full(K, f_cc),
+                           np.full(K, phi_o))
+        n1, n2 = unit(P[:, 0]), unit(P[:, 1])
+        a = np.maximum(np.abs(friction_angles(f1, n1)), np.abs(friction_angles(f2, n2)))
+        critical = critical_force(f1, f2, e)  # Eq. (19): the wide cones did not bind
+        ok = (np.abs(critical - f_cc) <= 1e-9 * (1 + abs(f_cc))) & (_dot(f1, n1) > 0) & (
+            _dot(f2, n2) > 0)
+    return np.where(ok & np.isfinite(a), a, np.inf)
 
 
 MINIMAX_BOX = 0.1  # [rad] how far the fallback contacts may roll from the moment-free plan
@@ -228,32 +249,28 @@ def minimax_contacts(shape, z0, f_r, m_r, f_cc, phi_o, box=MINIMAX_BOX, levels=8
     if not np.isfinite(best_val):
         return None
     # Polish along the valley where alpha_1 = alpha_2 (a grid misses narrow oblique
-    # valleys): SLSQP on (phi_1, phi_2, t), minimise t s.t. t >= |alpha_k| and Eq. (34),
-    # within the same box.
-    for critical in (0, 1):
-        def cons(p, critical=critical):
-            f1, f2, e = forces_at_contacts(shape, p[:1], p[1:2], f_r[None], np.array([m_r]),
-                                           np.array([f_cc]), np.array([phi_o]), critical)
-            a1 = friction_angles(f1, unit(p[:1]))[0]
-            a2 = friction_angles(f2, unit(p[1:2]))[0]
-            other = (-f2 @ e[0])[0] if critical == 0 else (f1 @ e[0])[0]
-            return np.array([p[2] - a1, p[2] + a1, p[2] - a2, p[2] + a2, other - f_cc])
+    # valleys): SLSQP on (phi_1, phi_2, t), minimise t s.t. t >= |alpha_k|, within the same
+    # box; the split meets Eq. (34) by construction (nan, a violation, where it has none).
+    def cons(p):
+        f1, f2, _ = _split(shape, p[:1], p[1:2], f_r[None], np.array([m_r]), np.array([f_cc]),
+                           np.array([phi_o]))
+        a1 = friction_angles(f1, unit(p[:1]))[0]
+        a2 = friction_angles(f2, unit(p[1:2]))[0]
+        return np.nan_to_num(np.array([p[2] - a1, p[2] + a1, p[2] - a2, p[2] + a2]), nan=-1.0)
 
-        from scipy.optimize import minimize  # the minimax fallback only: kept off the import path
+    from scipy.optimize import minimize  # the minimax fallback only: kept off the import path
 
-        try:
-            sol = minimize(lambda p: p[2], np.r_[best, best_val],
-                           jac=lambda p: np.array([0.0, 0.0, 1.0]), method="SLSQP",
-                           bounds=[(lo[0], hi[0]), (lo[1], hi[1]), (0.0, np.pi / 2)],
-                           constraints=[{"type": "ineq", "fun": cons}],
-                           options={"ftol": 1e-12, "maxiter": 40})
-        except (np.linalg.LinAlgError, ValueError):
-            continue
-        cand = np.clip(sol.x[:2], lo, hi)
-        v = _minimax_objective(shape, cand[None], f_r, m_r, f_cc, phi_o)[0]
-        if v < best_val:
-            best, best_val = cand, v
-    return best
+    try:
+        sol = minimize(lambda p: p[2], np.r_[best, best_val],
+                       jac=lambda p: np.array([0.0, 0.0, 1.0]), method="SLSQP",
+                       bounds=[(lo[0], hi[0]), (lo[1], hi[1]), (0.0, np.pi / 2)],
+                       constraints=[{"type": "ineq", "fun": cons}],
+                       options={"ftol": 1e-12, "maxiter": 40})
+    except (np.linalg.LinAlgError, ValueError):
+        return best
+    cand = np.clip(sol.x[:2], lo, hi)
+    v = _minimax_objective(shape, cand[None], f_r, m_r, f_cc, phi_o)[0]
+    return cand if v < best_val else best
 
 
 def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, t=None) -> ContactPlan:
@@ -331,12 +348,9 @@ def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, t=None) -> Contact
             return np.column_stack([f_r[k][ex], m_r[k][ex], f_cc[k][ex], phi_o[k][ex]])
 
         def zdot_at(zz, p, pd):
-            # dr/dp for p = (f_r (2), m_r, f_cc, phi_o): -I on the first four; phi_o numerically
+            # dr/dp for p = (f_r (2), m_r, f_cc, phi_o): -I on the first four, phi_o exact
             _, Jz = residual_and_jacobian(shape, zz, p[:, :2], p[:, 2], p[:, 3], p[:, 4], crit[ex])
-            h = 1e-7
-            rp, _ = residual_and_jacobian(shape, zz, p[:, :2], p[:, 2], p[:, 3], p[:, 4] + h, crit[ex])
-            rm, _ = residual_and_jacobian(shape, zz, p[:, :2], p[:, 2], p[:, 3], p[:, 4] - h, crit[ex])
-            rhs = pd[:, :4] - (rp - rm) / (2 * h) * pd[:, 4:5]
+            rhs = pd[:, :4] - residual_phi_o_rate(shape, zz, p[:, 4], crit[ex]) * pd[:, 4:5]
             return np.linalg.solve(Jz, rhs[..., None])[..., 0]
 
         p0, p1, p2 = pvec(0), pvec(1), pvec(2)

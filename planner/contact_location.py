@@ -33,7 +33,6 @@ from planner.contact_general import (  # noqa: F401 (re-exported)
     MINIMAX_BOX,
     _minimax_objective,
     contact_geometry,
-    forces_at_contacts,
     general_shape,
     minimax_contacts,
     residual_and_jacobian,

@@ -1,0 +1,150 @@
+"""Contacts on a general shape (planner/contact_general.py): rates, phi_O derivative, split.
+
+Written against the mutants that survived `make mutate`: each check is an independent
+formulation (finite differences, the balance laws, the circle as a special case).
+"""
+
+import numpy as np
+import pytest
+
+from planner import contact_general as cg
+from planner.grasp import critical_force, resultant
+from planner.shapes import Circle, Ellipse
+
+ELLIPSE = Ellipse(0.14, 0.08)
+MASS = 0.43
+INERTIA = MASS * (0.14**2 + 0.08**2) / 4
+
+
+def _rotating_plan(t: np.ndarray):
+    """Ellipse turning as phi_O = 0.3 sin(pi t) while x_O = 0.05 sin(2 pi t): analytic inputs."""
+    n, w = len(t), np.pi
+    pose = [np.zeros((n, 3)) for _ in range(5)]
+    for k in range(5):
+        pose[k][:, 2] = 0.3 * w**k * np.sin(w * t + k * np.pi / 2)
+        pose[k][:, 0] = 0.05 * (2 * w) ** k * np.sin(2 * w * t + k * np.pi / 2)
+    wrench = [np.zeros((n, 3)) for _ in range(3)]
+    f_r, m_r = resultant(MASS, INERTIA, np.array([0.0, -9.81]), pose, wrench)
+    f_cc = (np.full(n, 10.0), np.zeros(n), np.zeros(n))
+    phi_o = tuple(pose[k][:, 2] for k in range(3))
+    return cg.general_shape(ELLIPSE, f_r, m_r, f_cc, phi_o, t), phi_o[0]
+
+
+def _critical(plan, phi_o):
+    n1, r1, *_ = cg.contact_geometry(ELLIPSE, plan.phi1, phi_o)
+    n2, r2, *_ = cg.contact_geometry(ELLIPSE, plan.phi2, phi_o)
+    e = (r2 - r1) / np.linalg.norm(r2 - r1, axis=1)[:, None]
+    a1 = plan.force1 * np.einsum("ij,ij->i", n1, e)
+    a2 = -plan.force2 * np.einsum("ij,ij->i", n2, e)
+    return (a2 < a1).astype(int)
+
+
+@pytest.fixture(scope="module")
+def rotating():
+    t = np.arange(0.15, 0.35, 1e-3)
+    plan, phi_o = _rotating_plan(t)
+    return t, plan, phi_o
+
+
+def test_rates_of_a_rotating_ellipse_match_finite_differences_of_the_plan(rotating):
+    """phi rates to O(dt^2) (1.5e-5 rad/s^2 at dt = 1 ms); the nested numerical phi_O
+    derivative this replaced left the accelerations 2.3e-3 rad/s^2 off at any dt."""
+    t, plan, phi_o = rotating
+    assert plan.exact.all()
+    crit = _critical(plan, phi_o)
+    switch = np.flatnonzero(np.diff(crit))
+    assert len(switch) == 1  # f_r's tilt changes side once in this window
+    keep = np.ones(len(t), dtype=bool)
+    keep[[0, -1]] = False
+    keep[switch[0] - 1:switch[0] + 3] = False
+    for i in (1, 2):
+        phi, rate, accel = (getattr(plan, f"phi{i}{s}") for s in ("", "_dot", "_ddot"))
+        assert np.abs(rate - np.gradient(phi, t))[keep].max() < 1e-5
+        assert np.abs(accel - np.gradient(rate, t))[keep].max() < 1e-4
+        assert np.abs(accel).max() > 1.0  # not a vacuous comparison
+
+
+def test_the_rate_jumps_where_the_critical_contact_changes(rotating):
+    """Eq. (19)'s min has a kink: at the switch the planned rate is one-sided, and the
+    one-sided differences on each side match the planned rates there (a real jump of
+    about 0.1 rad/s, not an error of the rates)."""
+    t, plan, phi_o = rotating
+    s = int(np.flatnonzero(np.diff(_critical(plan, phi_o)))[0])
+    for i in (1, 2):
+        phi, rate = getattr(plan, f"phi{i}"), getattr(plan, f"phi{i}_dot")
+        left = (phi[s] - phi[s - 1]) / (t[s] - t[s - 1])
+        right = (phi[s + 2] - phi[s + 1]) / (t[s + 2] - t[s + 1])
+        assert abs(left - 0.5 * (rate[s] + rate[s - 1])) < 1e-5
+        assert abs(right - 0.5 * (rate[s + 2] + rate[s + 1])) < 1e-5
+        assert abs(right - left) > 1e-2
+
+
+@pytest.mark.parametrize("critical", [0, 1])
+def test_phi_o_derivative_of_the_residual_matches_finite_differences(critical):
+    rng = np.random.default_rng(7)
+    n = 12
+    z = np.column_stack([rng.uniform(-0.5, 0.5, n), np.pi + rng.uniform(-0.5, 0.5, n),
+                         rng.uniform(5, 15, n), rng.uniform(5, 15, n)])
+    fr, mr, fc = rng.normal(size=(n, 2)), rng.normal(size=n), rng.uniform(1, 5, n)
+    po = rng.normal(size=n)
+    crit = np.full(n, critical)
+    exact = cg.residual_phi_o_rate(ELLIPSE, z, po, crit)
+    h = 1e-6
+    rp, _ = cg.residual_and_jacobian(ELLIPSE, z, fr, mr, fc, po + h, crit)
+    rm, _ = cg.residual_and_jacobian(ELLIPSE, z, fr, mr, fc, po - h, crit)
+    np.testing.assert_allclose(exact, (rp - rm) / (2 * h), atol=1e-6, rtol=1e-6)
+    assert np.abs(exact[:, 2:]).min() > 1e-3  # both rows really depend on phi_O
+    # a disc does not care how it is turned
+    assert np.abs(cg.residual_phi_o_rate(Circle(0.11), z, po, crit)).max() < 1e-12
+
+
+def test_split_balances_the_load_with_the_critical_force_at_its_set_point():
+    """The closed-form split at arbitrary contacts: Eqs. (29)-(30) about r_O and Eq. (19)."""
+    rng = np.random.default_rng(11)
+    k = 40
+    phi1, phi2 = rng.uniform(-0.4, 0.4, k), np.pi + rng.uniform(-0.4, 0.4, k)
+    fr = np.column_stack([rng.normal(size=k), 3 + rng.uniform(size=k)])
+    mr, fc, po = 0.05 * rng.normal(size=k), rng.uniform(2, 10, k), 0.3 * rng.normal(size=k)
+    f1, f2, e = cg._split(ELLIPSE, phi1, phi2, fr, mr, fc, po)
+    _, rho1, *_ = cg.contact_geometry(ELLIPSE, phi1, po)
+    _, rho2, *_ = cg.contact_geometry(ELLIPSE, phi2, po)
+    ok = np.isfinite(f1).all(axis=1)
+    assert ok.sum() > k // 2
+    np.testing.assert_allclose((f1 + f2)[ok], fr[ok], atol=1e-9)
+    moment = (rho1[:, 0] * f1[:, 1] - rho1[:, 1] * f1[:, 0]
+              + rho2[:, 0] * f2[:, 1] - rho2[:, 1] * f2[:, 0])
+    np.testing.assert_allclose(moment[ok], mr[ok], atol=1e-9)
+    np.testing.assert_allclose(critical_force(f1, f2, e)[ok], fc[ok], atol=1e-9)
+    d = rho2 - rho1
+    np.testing.assert_allclose(e, d / np.linalg.norm(d, axis=1)[:, None], atol=1e-15)
+
+
+@pytest.mark.parametrize("case", ["root-in-box", "box-binds"])
+def test_minimax_contacts_reach_the_minimax_of_the_friction_angles(case):
+    """The fallback's answer: zero friction where (31)-(34) have a root in the box; else on the
+    valley |alpha_1| = |alpha_2| (at the box edge here), below every point of a fine grid."""
+    from planner.contact_circle import circle_closed_form
+    from planner.grasp import friction_angles
+    from planner.plane import unit
+
+    shape, fr, m_r, po = {"root-in-box": (Ellipse(0.12, 0.10), np.array([0.0, 4.2]), 0.05, 0.0),
+                          "box-binds": (Ellipse(0.14, 0.09), np.array([1.0, 4.2]), -0.08, 0.3)}[case]
+    z3 = np.zeros((1, 2))
+    g = circle_closed_form((fr[None], z3, z3), (np.array([10.0]), np.zeros(1), np.zeros(1)))
+    z0 = np.array([g.phi1[0], g.phi2[0]])
+    p = cg.minimax_contacts(shape, z0, fr, m_r, 10.0, po)
+    assert np.all(np.abs(p - z0) <= cg.MINIMAX_BOX + 1e-12)
+    f1, f2, _ = cg._split(shape, p[:1], p[1:], fr[None], np.array([m_r]), np.array([10.0]),
+                          np.array([po]))
+    a1, a2 = friction_angles(f1, unit(p[:1]))[0], friction_angles(f2, unit(p[1:]))[0]
+    best = cg._minimax_objective(shape, p[None], fr, m_r, 10.0, po)[0]
+    assert best == pytest.approx(max(abs(a1), abs(a2)), abs=1e-15)
+    o = np.linspace(-cg.MINIMAX_BOX, cg.MINIMAX_BOX, 101)
+    grid = np.stack(np.meshgrid(o, o, indexing="ij"), axis=-1).reshape(-1, 2) + z0
+    finest = cg._minimax_objective(shape, grid, fr, m_r, 10.0, po).min()
+    assert best < finest - 1e-5  # the SLSQP polish goes below any grid point
+    if case == "root-in-box":
+        assert best < 1e-12
+    else:
+        assert abs(abs(a1) - abs(a2)) < 1e-9 and best > 0.1
+        assert np.isclose(np.abs(p - z0).max(), cg.MINIMAX_BOX, atol=1e-9)
