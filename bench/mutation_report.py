@@ -30,7 +30,7 @@ def _split(key: str) -> tuple[str, str]:
     mod, _, rest = key.partition(".x")
     if not rest:  # methods: module.xǁClassǁmethod__mutmut_N
         mod, _, rest = key.rpartition(".xǁ")
-    rest = rest.removeprefix("_")  # x_name: the name keeps its own "_"
+    rest = rest.removeprefix("_").lstrip("ǁ")  # x_name keeps its own "_"; xǁClassǁmethod
     func = re.sub(r"__mutmut_\d+$", "", rest).replace("ǁ", ".")
     return mod, func
 

@@ -31,6 +31,7 @@ def test_table1_numbers_and_their_derived_torques():
     np.testing.assert_allclose(s.com, [0.030, 0.030, 0.054])
     np.testing.assert_allclose(s.inertia, [0.435, 0.156, 0.02181])
     assert s.lengths == ARM1.lengths and s.base == ARM1.base
+    assert ARM2.scaled() == ARM2  # the defaults scale nothing
     assert arms.DEFAULT_ELBOWS == (-1, 1)
 
 

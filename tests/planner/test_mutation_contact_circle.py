@@ -83,5 +83,9 @@ def test_singular_resultant_flags_vanishing_and_reversing_loads():
     assert not singular_resultant(turning, np.zeros(4)).any()
     ang = np.deg2rad([0.0, 46.0])
     assert singular_resultant(5 * np.stack([np.cos(ang), np.sin(ang)], -1), np.zeros(2)).all()
+    # a vanishing sample after the first is flagged even where the load does not turn
+    np.testing.assert_array_equal(
+        singular_resultant(np.array([[0.0, 4.0], [0.0, 1e-10], [0.0, 4.0]]), np.zeros(3)),
+        [False, True, False])
     assert not singular_resultant(np.array([[0.0, 2e-9]]), np.array([0.0])).any()
     assert singular_resultant(np.array([[0.0, 2e-9]]), np.array([2.0])).all()

@@ -79,6 +79,11 @@ def test_force_closure_holds_up_to_the_cone_edge_at_each_contact_separately():
     assert not grasp.force_closure(e, e, -n_at(outside), mu)  # contact 2 alone fails
     assert not grasp.force_closure(e, -e, e, mu)  # pushing apart
     assert grasp.force_closure(e, e, -e, 0.0)  # on the edge of a frictionless cone (<=)
+    # a unit vector whose dot with itself rounds to 1 + 2.2e-16: the clip keeps acos finite
+    a = 2.1231588472374674
+    u = np.array([np.cos(a), np.sin(a)])
+    assert np.einsum("i,i->", u, u) > 1.0
+    assert grasp.force_closure(u, u, -u, 0.1)
 
 
 def test_resultant_of_eq29_30_and_its_derivatives():
