@@ -89,6 +89,11 @@ def test_inverse_kinematics_inverts_the_forward_map(branch):
         sol, c2 = arms.inverse_kinematics(E, phi, a, branch)
         np.testing.assert_allclose(sol, theta, atol=1e-12)
         assert c2 == pytest.approx(np.cos(0.8))
+    # Table 1 has l_1 = l_2 and bases on y = 0: an arm without either symmetry
+    odd = arms.ArmParams(base=(0.1, 0.2), lengths=(0.25, 0.18, 0.07)).as_dict()
+    theta = np.array([0.5, branch * 1.1, 0.3])
+    E, _, _, phi = arms.palm_frame(theta, odd)
+    np.testing.assert_allclose(arms.inverse_kinematics(E, phi, odd, branch)[0], theta, atol=1e-12)
     _, c2 = arms.inverse_kinematics((0.9, 0.0), 0.0, ARM1.as_dict(), 1)
     assert c2 > 1  # out of reach shows in cos theta_2
 
