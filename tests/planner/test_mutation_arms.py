@@ -16,6 +16,9 @@ G = np.array([0.0, -9.81])
 
 
 def test_table1_numbers_and_their_derived_torques():
+    # built here, not from the module-level copies: a mutant of robot1/robot2 runs in a fork
+    # of a process that imported this file, so it only shows in a call made by the test
+    ARM1, ARM2 = arms.robot1(), arms.robot2()
     np.testing.assert_allclose(ARM1.friction_torque, [116 / 103, 95 / 140, 160 / 1633])
     np.testing.assert_allclose(ARM2.friction_torque, [116 / 138, 100 / 210, 105 / 980])
     np.testing.assert_allclose(ARM1.torque_resolution, [1 / 103, 1 / 140, 1 / 1633])
