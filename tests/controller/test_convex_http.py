@@ -16,7 +16,7 @@ import pytest
 
 from controller.plan_source import HttpPlanSource, InProcessPlanSource
 from controller.simulate import PAPER_REQUEST, from_dict, run
-from tests.live_server import BIN, serve
+from tests.live_server import BIN
 
 
 def _scenario() -> dict:
@@ -26,10 +26,12 @@ def _scenario() -> dict:
     return {"base": "paper", "request": req, "duration": 0.2}
 
 
+pytestmark = pytest.mark.xdist_group("live-server")  # one server (tests/conftest.py)
+
+
 @pytest.fixture(scope="module")
-def server():
-    with serve() as (url, _, _):
-        yield url
+def server(live_server):
+    return live_server
 
 
 def test_ellipse_simulated_over_http_matches_in_process(server, tmp_path):

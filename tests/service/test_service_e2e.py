@@ -13,21 +13,21 @@ import subprocess
 import httpx
 import numpy as np
 import pytest
-from tests_service_helpers import BIN, serve
+from tests_service_helpers import BIN
 
 import planner
 from planner.models import Plan
 
-pytestmark = pytest.mark.xdist_group("service-e2e")  # one server per module
+pytestmark = pytest.mark.xdist_group("live-server")  # one server (tests/conftest.py)
 
 COLUMNS = ("phi1", "phi2", "phi1_dot", "phi2_dot", "phi1_ddot", "phi2_ddot", "f1", "f2", "f_cc",
            "contact1", "contact2", "friction_angle1", "friction_angle2")
 
 
 @pytest.fixture(scope="module")
-def server():
-    with serve({"ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S": "60"}) as (url, _, _):
-        yield url
+def server(live_server):
+    """The shared default server (its solver time limit is the default 60 s)."""
+    return live_server
 
 
 def test_paper_plan_same_physics_as_in_process(server, paper_request):

@@ -21,17 +21,15 @@ import planner
 from controller.animate import BALL_COLOUR, scene_from_plan
 from controller.arms import System
 from service.app import create_app
-from tests.live_server import serve
 
 ROOT = Path(__file__).resolve().parents[2]
 BALL_RGB = [int(BALL_COLOUR[i:i + 2], 16) for i in (1, 3, 5)]
-pytestmark = pytest.mark.xdist_group("viewer")
+pytestmark = pytest.mark.xdist_group("live-server")  # one server (tests/conftest.py)
 
 
 @pytest.fixture(scope="module")
-def server():
-    with serve() as (url, _, _):
-        yield url
+def server(live_server):
+    return live_server
 
 
 @pytest.fixture(scope="module")
