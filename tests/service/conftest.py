@@ -24,14 +24,16 @@ def make_app(**overrides):
     return app
 
 
-@pytest.fixture(scope="module")
+# Session scope: one app (and its solver pools) per worker for the modules that only send
+# it requests; a test that needs other settings or kills workers makes its own (make_app).
+@pytest.fixture(scope="session")
 def app():
     app = make_app()
     yield app
     shut_down(app)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def client(app):
     with TestClient(app, raise_server_exceptions=False) as c:
         yield c
