@@ -47,7 +47,9 @@ def test_local_and_dask_local_cluster_give_the_same_table_and_resume_runs_nothin
         local = sweep(SPEC, tmp_path / "local", ex, progress=False)
         assert local.ran == 4 and local.reused == 0
         assert all(r["error"] == "" for r in local.rows)
-        with make_executor(cluster="local", workers=2) as dask_ex:
+        # one Dask worker process (and its nanny): the table must not depend on the
+        # executor; completion out of order is the two-process pool's part above
+        with make_executor(cluster="local", workers=1) as dask_ex:
             dask = sweep(SPEC, tmp_path / "dask", dask_ex, progress=False)
         assert dask.ran == 4
         _same(_physics(local.rows), _physics(dask.rows))
