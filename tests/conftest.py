@@ -1,4 +1,5 @@
-"""Suite-wide hooks. Only one, and it acts only under mutmut (``make mutate-controller``).
+"""Suite-wide fixtures and hooks: one live server per worker, and a hook that acts only
+under mutmut (``make mutate-controller``).
 
 mutmut 3 switches mutants at call time in children forked from a process that has
 already run tests. The controller compiles its CasADi models once and caches them at
@@ -84,3 +85,21 @@ def pytest_runtest_logreport(report) -> None:
 
         with open("mutmut-killers.jsonl", "a") as out:
             out.write(json.dumps({"mutant": mutant, "test": report.nodeid}) + "\n")
+
+
+# The modules that use `live_server` carry this xdist group, so they run on one worker
+# and share its one server (xdist's --dist loadgroup).
+LIVE_SERVER_GROUP = "live-server"
+
+
+@pytest.fixture(scope="session")
+def live_server():
+    """One real ``rolling-contacts serve`` (uvicorn, default settings) on a loopback port.
+
+    Shared by the tests that only talk to a default server over HTTP (service end to end,
+    simulation over HTTP, the viewer in headless chromium): none changes its state.
+    """
+    from tests.live_server import serve
+
+    with serve() as (url, _, _):
+        yield url
