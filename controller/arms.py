@@ -186,7 +186,18 @@ def link_clearance(theta: np.ndarray, arm: ArmParams, centre: np.ndarray, radius
     See :func:`planner.reach.link_clearance` (link 3 ends on the palm, which touches the
     ball by construction, so it is left out).
     """
+    return float(link_clearances(np.asarray(theta, dtype=float)[None], arm,
+                                 np.asarray(centre, dtype=float)[None], radius)[0])
+
+
+def link_clearances(theta: np.ndarray, arm: ArmParams, centre: np.ndarray,
+                    radius: float) -> np.ndarray:
+    """:func:`link_clearance` at N instants at once: theta (N, 3) [rad], centre (N, 2) [m].
+
+    Returns the (N,) gaps [m]; one vectorised :func:`planner.reach.disc_clearance` call.
+    """
     from planner.reach import disc_clearance
 
-    th = np.asarray(theta, dtype=float)[:, None]
-    return float(disc_clearance(th, arm.as_dict(), np.asarray(centre, float)[None], radius)[0])
+    th = np.asarray(theta, dtype=float).reshape(-1, 3)
+    centres = np.asarray(centre, dtype=float).reshape(-1, 2)
+    return disc_clearance(th.T, arm.as_dict(), centres, radius)

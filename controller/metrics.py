@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from controller.arms import System, link_clearance
+from controller.arms import System, link_clearances
 from controller.plant import Plant
 from controller.scenario import Scenario
 from planner import grasp
@@ -68,10 +68,11 @@ def compute_metrics(traj, plant: Plant, true: System, est: System, sc: Scenario,
     fa = np.abs(traj["friction_angle"])
     check = eq45_check(traj, true, est)
     clear = np.inf  # clearance of links 1-2 to the ball, every 10 ms
-    for k in range(0, len(t), 10):
-        q = traj["q"][k]
+    qs = np.asarray(traj["q"])[::10]
+    if len(qs):
         for j, arm in enumerate((true.arm1, true.arm2)):
-            clear = min(clear, link_clearance(q[3 * j:3 * j + 3], arm, q[6:8], true.ball.radius))
+            gaps = link_clearances(qs[:, 3 * j:3 * j + 3], arm, qs[:, 6:8], true.ball.radius)
+            clear = min(clear, float(gaps.min()))
     dtau = traj["tau_applied"] - traj["tau_planned"]
     events = [e.as_dict() for e in plant.events.events]
     sim_t = float(t_rel[-1]) if len(t) else 0.0

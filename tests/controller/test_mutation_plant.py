@@ -22,7 +22,7 @@ import pytest
 from ctrl_helpers import BRANCHES, random_task_point
 from scipy.integrate import solve_ivp
 
-from controller.arms import Ball, System, link_clearance, points_numeric
+from controller.arms import Ball, System, link_clearance, link_clearances, points_numeric
 from controller.contact import rolling_constants
 from controller.plant import ContactState, Plant
 from controller.task_space import TaskSpaceModel
@@ -323,6 +323,7 @@ def test_arm_points_and_link_clearance_from_table1():
         return np.linalg.norm(p - a - s * (b - a))
 
     for arm in (system.arm1, system.arm2):
+        thetas, centres, expect = [], [], []
         for _ in range(4):
             th = rng.uniform(-2.5, 2.5, 3)
             pts = _fk(th, arm)[0]
@@ -330,6 +331,10 @@ def test_arm_points_and_link_clearance_from_table1():
             for centre in (pts[1] + rng.normal(size=2) * 0.05, pts[2] + [0.3, -0.2]):
                 expected = min(seg(centre, pts[0], pts[1]), seg(centre, pts[1], pts[2])) - 0.11
                 assert link_clearance(th, arm, centre, 0.11) == pytest.approx(expected, abs=1e-12)
+                thetas.append(th), centres.append(centre), expect.append(expected)
+        # all instants at once (what the run's metrics use), against the same reference
+        np.testing.assert_allclose(link_clearances(np.array(thetas), arm, np.array(centres), 0.11),
+                                   expect, rtol=0, atol=1e-12)
 
 
 def test_system_vector_carries_the_balls_parameters_into_the_dynamics():
