@@ -34,14 +34,14 @@ from tests_service_helpers import (
 )
 
 from planner.models import MAX_BACKEND_NAME
-from service.app import shut_down
+from service.app import shut_down, warm_up
 
 pytestmark = pytest.mark.xdist_group("service-contract")  # one app per module
 
 load_all_checks()
 ALL_CHECKS = CHECKS.get_all()
-APP = make_contract_app()
-INSTALLED = list(APP.state.backend_names)
+APP = make_contract_app(start=False)  # the schema is read now; pools start at the first case
+INSTALLED: list[str] = []
 STATUSES: dict[str, Counter] = defaultdict(Counter)
 
 
@@ -60,9 +60,19 @@ expected-statuses = ["2xx", "413", "422"]
 """)
 
 
+def _ready() -> None:
+    """Start the pools (blocking, once; a no-op when up) and record the installed backends.
+
+    Every xdist worker imports this module; only the one that runs it starts its pools.
+    """
+    warm_up(APP)
+    INSTALLED[:] = APP.state.backend_names
+
+
 def _installed(name):
     if not isinstance(name, str) or len(name) > MAX_BACKEND_NAME:  # negative data stays so
         return name
+    _ready()
     return INSTALLED[zlib.crc32(name.encode("utf-8", "surrogatepass")) % len(INSTALLED)]
 
 
@@ -98,6 +108,7 @@ def _make_test(seed: int, installed: bool):
     @settings(max_examples=CONTRACT_EXAMPLES, deadline=None,
               suppress_health_check=list(HealthCheck))
     def test(case):
+        _ready()
         response = case.call_and_validate(checks=ALL_CHECKS)
         STATUSES[label + case.operation.label][response.status_code] += 1
 

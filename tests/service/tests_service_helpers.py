@@ -17,10 +17,11 @@ CONTRACT_SETTINGS = {"max_samples": 60, "max_body_bytes": 200_000, "solver_time_
                      "max_cost": 10e6, "small_queue": 64}
 
 
-def make_contract_app():
-    """An app with the contract settings, its solver pools started."""
+def make_contract_app(start: bool = True):
+    """An app with the contract settings, its solver pools started unless ``start`` is False."""
     app = create_app(Settings(**CONTRACT_SETTINGS))
-    warm_up(app)
+    if start:
+        warm_up(app)
     return app
 
 
