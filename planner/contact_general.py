@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from planner.contact_circle import ContactPlan, _branch, circle_closed_form
-from planner.grasp import critical_force, e12, friction_angles
+from planner.grasp import critical_force, e12, e12_rate, friction_angles
 from planner.plane import perp, rotate, unit
 from planner.shapes import Circle, SupportShape
 
@@ -49,9 +49,7 @@ def residual_and_jacobian(shape: SupportShape, z, f_r, m_r, f_cc, phi_o, critica
     phi1, phi2, F1, F2 = z.T
     n1, rho1, drho1, psi1 = contact_geometry(shape, phi1, phi_o)
     n2, rho2, drho2, psi2 = contact_geometry(shape, phi2, phi_o)
-    d = rho2 - rho1
-    dn = np.linalg.norm(d, axis=1)
-    e = d / dn[:, None]
+    e = e12(rho1, rho2)  # the offsets differ from the contacts by the same centre
     c2 = np.asarray(critical) == 1
     r = np.empty((len(z), 4))
     r[:, :2] = F1[:, None] * n1 + F2[:, None] * n2 - f_r  # Eq. (31)
@@ -68,10 +66,8 @@ def residual_and_jacobian(shape: SupportShape, z, f_r, m_r, f_cc, phi_o, critica
     J[:, 2, 2] = shape.h(psi1, 1)
     J[:, 2, 3] = shape.h(psi2, 1)
 
-    def de(dd):  # change of e = d / |d| for a change dd of d
-        return (dd - _dot(e, dd)[:, None] * e) / dn[:, None]
-
-    de1, de2 = de(-drho1), de(drho2)
+    zero2 = np.zeros_like(drho1)  # change of e for a change of contact 1, then of contact 2
+    de1, de2 = e12_rate(rho1, rho2, drho1, zero2), e12_rate(rho1, rho2, zero2, drho2)
     zero = np.zeros(len(z))
     row1 = np.stack([F1 * (_dot(perp(n1), e) + _dot(n1, de1)), F1 * _dot(n1, de2),
                      _dot(n1, e), zero], axis=1)
@@ -93,11 +89,7 @@ def residual_phi_o_rate(shape: SupportShape, z, phi_o, critical):
     phi1, phi2, F1, F2 = z.T
     n1, rho1, drho1, psi1 = contact_geometry(shape, phi1, phi_o)
     n2, rho2, drho2, psi2 = contact_geometry(shape, phi2, phi_o)
-    d = rho2 - rho1
-    dn = np.linalg.norm(d, axis=1)
-    e = d / dn[:, None]
-    dd = (perp(rho2) - drho2) - (perp(rho1) - drho1)
-    de = (dd - _dot(e, dd)[:, None] * e) / dn[:, None]
+    de = e12_rate(rho1, rho2, perp(rho1) - drho1, perp(rho2) - drho2)
     out = np.zeros((len(z), 4))
     out[:, 2] = -(F1 * shape.h(psi1, 2) + F2 * shape.h(psi2, 2))  # Eq. (32)
     out[:, 3] = np.where(np.asarray(critical) == 1, -F2 * _dot(n2, de), F1 * _dot(n1, de))  # Eq. (33)
