@@ -44,6 +44,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import httpx
@@ -65,16 +66,8 @@ class _StdlibClient:
         self._conn.request("POST", path, body=content, headers=headers)
         r = self._conn.getresponse()
         data = r.read()  # the whole body, as httpx's r.read()
-
-        class Reply:
-            status_code, text = r.status, data[:300].decode("latin-1")
-
-            def read(self) -> bytes:
-                return data
-
-        reply = Reply()
-        reply.content = data  # type: ignore[attr-defined]
-        return reply
+        return SimpleNamespace(status_code=r.status, content=data, read=lambda: data,
+                               text=data[:300].decode("latin-1"))
 
     def close(self) -> None:
         self._conn.close()
