@@ -4,7 +4,7 @@ import copy
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import planner
@@ -191,10 +191,60 @@ def test_weightless_oscillation_flags_the_resultant_reversal(paper_request):
         assert "singular" in (plan.sample_status[k], plan.sample_status[k + 1])
 
 
+def _roots_by_search(shape, f_r, m_r, f_cc, phi_o, grid=240, polish=6):
+    """Roots of Eqs. (31)-(34) with F_1, F_2 > 0, by a search independent of the planner.
+
+    For palm angles (phi_1, phi_2) on a ``grid`` x ``grid`` lattice, Eq. (31) gives F_1,
+    F_2 (Cramer's rule); Eqs. (32) and (33) are then two residuals in two unknowns. The
+    ``polish`` lattice points of least residual, per critical contact, go to scipy's
+    ``least_squares``; a root counts if it holds to 1e-9 with F_1, F_2 > 0 and Eq. (34).
+    """
+    from scipy.optimize import least_squares
+
+    def reduced(p1, p2, critical):
+        po = np.full(np.shape(p1), phi_o)
+        n1, rho1, *_ = contact_geometry(shape, p1, po)
+        n2, rho2, *_ = contact_geometry(shape, p2, po)
+        det = cross2(n1, n2)
+        F1, F2 = cross2(f_r, n2) / det, cross2(n1, f_r) / det  # Eq. (31)
+        d = rho2 - rho1
+        e = d / np.linalg.norm(d, axis=-1, keepdims=True)
+        along = np.stack([F1 * np.einsum("...i,...i", n1, e),
+                          -F2 * np.einsum("...i,...i", n2, e)])
+        r32 = F1 * cross2(rho1, n1) + F2 * cross2(rho2, n2) - m_r  # Eq. (32)
+        r33 = along[critical] - f_cc  # Eq. (33)
+        return r32, r33, F1, F2, along[1 - critical]
+
+    lattice = np.linspace(-np.pi, np.pi, grid, endpoint=False)
+    P1, P2 = (x.ravel() for x in np.meshgrid(lattice, lattice + np.pi / grid, indexing="ij"))
+    roots = []
+    for critical in (0, 1):
+        with np.errstate(all="ignore"):
+            r32, r33, F1, F2, other = reduced(P1, P2, critical)
+        q = np.where((F1 > 0) & (F2 > 0) & (other > 0.5 * f_cc), np.hypot(r32, r33), np.inf)
+        for k in np.argsort(q)[:polish]:
+            if not np.isfinite(q[k]):
+                break
+            fit = least_squares(lambda p, c=critical: np.array(reduced(p[0], p[1], c)[:2]),
+                                [P1[k], P2[k]], xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=100)
+            r32k, r33k, F1k, F2k, otherk = reduced(fit.x[0], fit.x[1], critical)
+            if (max(abs(r32k), abs(r33k)) < 1e-9 * (1 + f_cc) and min(F1k, F2k) > 0
+                    and otherk >= f_cc * (1 - 1e-9)):  # Eq. (34)
+                roots.append((*fit.x, F1k, F2k))
+    return roots
+
+
 @settings(max_examples=25, deadline=None)
 @given(st.floats(0.06, 0.2), st.floats(0.06, 0.2), st.floats(-1.0, 1.0), st.floats(2.0, 30.0))
-def test_property_ellipse_static_grasp_satisfies_eq31_34(a, b, phi_o, fcc):
-    """Hypothesis-generated ellipses, orientations and critical forces holding the weight."""
+@example(0.1015625, 0.09375, 0.75, 2.0)  # found by hypothesis: no root exists (below)
+def test_property_ellipse_static_grasp_satisfies_eq31_34_or_has_no_root(a, b, phi_o, fcc):
+    """Hypothesis-generated ellipses, orientations and critical forces holding the weight.
+
+    An exact sample satisfies Eqs. (31)-(34); a sample flagged ``no_exact_solution`` has
+    no root an independent search finds. A static grasp need not have one: a 0.2031 x
+    0.1875 m ellipse at phi_O = 0.75 rad with f_cc^d = 2 N under its 4.9 N weight has
+    none (roots at 0.3 rad, or from f_cc^d = 2.5 N on), the example pinned above.
+    """
     req = {
         "object": {"shape": {"kind": "ellipse", "semi_axes": [a, b]}, "mass": 0.5},
         "critical_force": fcc,
@@ -203,8 +253,13 @@ def test_property_ellipse_static_grasp_satisfies_eq31_34(a, b, phi_o, fcc):
         "robots": None,  # Eqs. (31)-(34) alone; the arms' reach is tested in test_reach.py
     }
     plan = planner.plan(req)
-    ok = plan.sample_status == "ok"
-    assert ok.all(), plan.sample_status  # a static symmetric grasp always has a root
-    r31, r32, r33, _ = _eq31_to_34(plan, Ellipse(a, b))
-    assert max(r31, r32, r33) <= 1e-8 * (1 + fcc)
-    assert plan.solver.max_balance_residual <= 1e-9 * (1 + fcc)
+    status = set(plan.sample_status.tolist())
+    assert len(status) == 1 and status <= {"ok", "no_exact_solution"}, status  # static
+    if status == {"ok"}:
+        r31, r32, r33, _ = _eq31_to_34(plan, Ellipse(a, b))
+        assert max(r31, r32, r33) <= 1e-8 * (1 + fcc)
+        assert plan.solver.max_balance_residual <= 1e-9 * (1 + fcc)
+    else:
+        roots = _roots_by_search(Ellipse(a, b), plan.array("resultant_force")[0],
+                                 plan.array("resultant_moment")[0], fcc, phi_o)
+        assert roots == [], f"the planner missed the roots (phi1, phi2, F1, F2) {roots}"
