@@ -100,14 +100,14 @@ TIMING_NOTES = """\
 times: wall clock per backend; total = build + solve + other.
   shared   the contact plan and the ForceProblem, built once before any backend (no row has it)
   build    closed-form: the shape check only (nothing to build); cvxpy: the parameterised
-           problem and its first solve (canonicalisation) when this problem structure is
-           new to the backend, else only the parameter arrays; qpsolvers (thin, every
+           problem and, on its first solve, the canonicalisation (cvxpy's compilation_time)
+           when this problem structure is new to the backend, else only the parameter arrays; qpsolvers (thin, every
            solver): stacking the data once plus each sample's setup or update (OSQP, ProxQP,
            PIQP, HiGHS update one workspace; quadprog, Clarabel, SCS, ECOS set up afresh);
            qpsolvers with thin=False: what qpsolvers reports as build time per sample;
            batched: the sparse block problems (512 samples each) and the solver's setup
-  solve    time inside the solver calls (cvxpy: each prob.solve not counted as build,
-           parameter update included; thin qpsolvers: the solve calls only; thin=False: the
+  solve    time inside the solver calls (cvxpy: each prob.solve but the first one's
+           canonicalisation, parameter update included; thin qpsolvers: the solve calls only; thin=False: the
            solver's own solve time as qpsolvers reports it)
   other    the rest of the backend's wall time: the per-sample Python loop, status and
            accuracy checks, infeasibility certificates (phase one)"""

@@ -68,6 +68,17 @@ SOLVERS: dict[str, tuple[bool, bool, str, SolverSettings]] = {
 CACHED_STRUCTURES = 8
 
 
+
+def _split_first_solve(prob, dt: float, build: float, solve: float) -> tuple[float, float]:
+    """Add the first ``prob.solve`` of a new problem (``dt`` [s]) to build and solve time.
+
+    cvxpy canonicalises a parameterised problem on its first solve: that part
+    (``prob.compilation_time``, as cvxpy measures it) is build time, the rest of the
+    call (the solver and the unpacking of its answer) solve time.
+    """
+    compile_s = min(max(float(prob.compilation_time or 0.0), 0.0), dt)
+    return build + compile_s, solve + dt - compile_s
+
 class CvxpyBackend(Backend):
     """One cvxpy solver, re-solving a parameterised problem per sample."""
 
@@ -175,7 +186,7 @@ class CvxpyBackend(Backend):
                 st = STATUS_MAP["solver_error"]
             dt = time.perf_counter() - t
             if i == 0 and new:  # the first solve canonicalises the parameterised problem
-                build += dt
+                build, solve = _split_first_solve(prob, dt, build, solve)
             else:
                 solve += dt
             stats = prob.solver_stats
@@ -222,7 +233,7 @@ class CvxpyBackend(Backend):
                 st = STATUS_MAP["solver_error"]
             dt = time.perf_counter() - t
             if i == 0:  # the first solve canonicalises the parameterised problem: build time
-                build += dt
+                build, solve = _split_first_solve(prob, dt, build, solve)
             else:
                 solve += dt
             stats = prob.solver_stats

@@ -46,3 +46,14 @@ def test_compare_table_shows_total_and_explains_build(paper_request, tmp_path, c
     assert "qpsolvers:quadprog" in captured.err  # the progress bar names the backend
     assert main(["compare", str(f), "--backends", "closed-form", "--no-progress"]) == 0
     assert "closed-form" not in capsys.readouterr().err
+
+
+def test_cvxpy_one_instant_solve_is_not_counted_as_build():
+    """One sample on a new structure: cvxpy's canonicalisation is build, the solver's call is
+    solve; the first solve is not all booked as build (a 0.00 ms solve that took time)."""
+    from service.routes.examples import HOLD
+
+    for name in ("cvxpy:CLARABEL", "cvxpy:ECOS"):
+        row = compare(HOLD, backends=[name]).backends[-1]
+        assert row.name == name and row.status.value == "optimal"
+        assert row.solve_time_s > 0.0 and row.build_time_s > 0.0
