@@ -69,7 +69,7 @@ CACHED_STRUCTURES = 8
 
 
 
-def _split_first_solve(prob, dt: float, build: float, solve: float) -> tuple[float, float]:
+def _split_first_solve(prob: Any, dt: float, build: float, solve: float) -> tuple[float, float]:
     """Add the first ``prob.solve`` of a new problem (``dt`` [s]) to build and solve time.
 
     cvxpy canonicalises a parameterised problem on its first solve: that part
