@@ -90,19 +90,18 @@ def _installed_backends(context, body):
     return body
 
 
-def _make_test(seed: int, installed: bool):
-    # The coverage phase (every boundary and negative variant of every field, ~1000 calls
-    # per operation whatever the example count) runs for every seed in `make contract`;
-    # in the suite, for the first seed.
-    coverage = CONTRACT_FULL or seed == CONTRACT_SEEDS[0]
+def _make_test(seed: int, installed: bool, coverage: bool, method: str | None = None):
     schema = schemathesis.openapi.from_asgi("/openapi.json", APP, config=_config(seed, coverage))
+    if method is not None:
+        schema = schema.include(method=method)
     if installed:
         # Random strings are almost never installed backend names, so the plain run mostly
         # exercises the 422 paths; this one maps every generated name (only strings of a
         # valid length: a negative case that put a number or a long string there stays so) onto an installed one.
         schema = schema.include(method="POST")
         schema.hook("map_body")(_installed_backends)
-    label = f"seed {seed}{' installed backends' if installed else ''}: "
+    label = (f"seed {seed}{' installed backends' if installed else ''}"
+             f"{' coverage' if coverage else ''}: ")
 
     @schema.parametrize()
     @settings(max_examples=CONTRACT_EXAMPLES, deadline=None,
@@ -115,9 +114,19 @@ def _make_test(seed: int, installed: bool):
     return test
 
 
+# The coverage phase (every boundary and negative variant of every field, ~1000 calls per
+# operation whatever the example count, the same variants for any seed) runs for every
+# seed and both variants in `make contract`. In the suite it runs once per operation, on
+# the first seed: the POST operations in the installed-backends variant (whose variants
+# reach the solvers), the GET ones in a test of their own.
 for _seed in CONTRACT_SEEDS:
-    globals()[f"test_contract_seed{_seed}"] = _make_test(_seed, installed=False)
-    globals()[f"test_contract_installed_backends_seed{_seed}"] = _make_test(_seed, installed=True)
+    globals()[f"test_contract_seed{_seed}"] = _make_test(_seed, installed=False,
+                                                         coverage=CONTRACT_FULL)
+    globals()[f"test_contract_installed_backends_seed{_seed}"] = _make_test(
+        _seed, installed=True, coverage=CONTRACT_FULL or _seed == CONTRACT_SEEDS[0])
+if not CONTRACT_FULL:
+    test_contract_coverage_of_get_operations = _make_test(
+        CONTRACT_SEEDS[0], installed=False, coverage=True, method="GET")
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -23,14 +23,14 @@ from tests_service_helpers import serve
 
 from service.errors import ErrorResponse
 from service.routes.examples import HOLD, PAPER_PLAN
-from tests.browser import dump_dom, screenshot
+from tests.browser import Chromium
 
 pytestmark = pytest.mark.xdist_group("service-server")  # one server per module
 
 ENV = {
-    "ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S": "3",
-    "ROLLING_CONTACTS_HEADER_TIMEOUT_S": "1",
-    "ROLLING_CONTACTS_BODY_TIMEOUT_S": "1",
+    "ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S": "1.5",
+    "ROLLING_CONTACTS_HEADER_TIMEOUT_S": "0.5",
+    "ROLLING_CONTACTS_BODY_TIMEOUT_S": "0.5",
     "ROLLING_CONTACTS_MAX_HEADER_BYTES": "4096",
     "ROLLING_CONTACTS_LARGE_QUEUE": "1",
     "ROLLING_CONTACTS_SHUTDOWN_TIMEOUT_S": "2",
@@ -83,11 +83,11 @@ def _wait(predicate, what: str, tries: int = 600):
 
 
 def _idle_figures(server_proc: psutil.Process) -> tuple[int, float, float]:
-    """(server threads, RSS of server and solver processes [MB], CPU seconds in 0.5 s)."""
+    """(server threads, RSS of server and solver processes [MB], CPU seconds in 0.3 s)."""
     procs = [server_proc, *server_proc.children(recursive=True)]
     rss = sum(p.memory_info().rss for p in procs) / 1e6
     cpu0 = sum(sum(p.cpu_times()[:2]) for p in procs)
-    time.sleep(0.5)
+    time.sleep(0.3)
     cpu1 = sum(sum(p.cpu_times()[:2]) for p in procs if p.is_running())
     return server_proc.num_threads(), rss, cpu1 - cpu0
 
@@ -119,20 +119,20 @@ def test_504_kills_the_solver_and_the_server_returns_to_idle(server):
     threads1, rss1, cpu1 = _idle_figures(proc)
     assert threads1 <= threads0 + 1, (threads0, threads1)
     assert rss1 < rss0 + 100, (rss0, rss1)  # MB: the killed solve's memory is back
-    assert cpu1 < 0.25, cpu1  # CPU seconds used by all processes in 0.5 s: idle
+    assert cpu1 < 0.15, cpu1  # CPU seconds used by all processes in 0.3 s: idle
 
 
 def test_abandoned_request_stops_its_work(server):
     url, proc, _ = server
     [old] = _workers(proc)["large"]
     with pytest.raises(httpx.ReadTimeout):  # the client gives up and closes the connection
-        httpx.post(f"{url}/v1/plans", json=SLOW, timeout=1.0)
+        httpx.post(f"{url}/v1/plans", json=SLOW, timeout=0.5)
     _wait(lambda: not old.is_running() or old.status() == psutil.STATUS_ZOMBIE,
           "the abandoned solve's process killed")
     _wait(lambda: _pools(url)["large"] == {"workers": 1, "busy": 0, "queued": 0},
           "replacement worker ready")
     _, _, cpu = _idle_figures(proc)
-    assert cpu < 0.25, cpu
+    assert cpu < 0.15, cpu
 
 
 def test_full_queue_is_503_and_small_requests_still_run(server):
@@ -253,13 +253,21 @@ def test_docs_render_offline_in_headless_chromium(server, tmp_path):
     url, _, _ = server
     page = httpx.get(f"{url}/docs", timeout=10).text
     assert "cdn" not in page and "https://" not in page
-    dom = dump_dom(f"{url}/docs")
-    assert "swagger-ui" in dom and "createPlan" in dom or "/v1/plans" in dom, dom[-2000:]
-    assert "opblock" in dom  # the operations were rendered from /openapi.json
-    dom = dump_dom(f"{url}/redoc")
-    assert "Allocate contact forces" in dom, dom[-2000:]
-    png = screenshot(f"{url}/docs", tmp_path / "docs.png")
-    assert png.stat().st_size > 20_000  # a rendered page, not a blank one
+    browser = Chromium()  # no network but loopback: a CDN asset would not load
+    try:
+        browser.watch()
+        # the operations were rendered from /openapi.json
+        browser.open(f"{url}/docs", "document.querySelectorAll('.opblock').length > 0")
+        dom = browser.dom()
+        assert "swagger-ui" in dom and ("createPlan" in dom or "/v1/plans" in dom), dom[-2000:]
+        png = browser.screenshot(tmp_path / "docs.png")
+        assert png.stat().st_size > 20_000  # a rendered page, not a blank one
+        browser.open(f"{url}/redoc", "document.body.innerText.includes('Allocate contact forces')")
+        assert browser.console_errors() == []
+        assert all(u.startswith((url, "data:", "blob:", "about:"))
+                   for u in browser.requested_urls()), browser.requested_urls()
+    finally:
+        browser.close()
 
 
 def test_sigterm_is_graceful_and_exits_0():

@@ -15,12 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
-from viewer_chromium import CHROMIUM, Chromium
 
 import planner
 from controller.animate import BALL_COLOUR, scene_from_plan
 from controller.arms import System
 from service.app import create_app
+from tests.browser import Chromium
 
 ROOT = Path(__file__).resolve().parents[2]
 BALL_RGB = [int(BALL_COLOUR[i:i + 2], 16) for i in (1, 3, 5)]
@@ -34,12 +34,9 @@ def server(live_server):
 
 @pytest.fixture(scope="module")
 def page(server):
-    if not Path(CHROMIUM).exists():
-        pytest.fail(f"{CHROMIUM} is missing: install Debian's chromium (.ci/run does)")
     browser = Chromium()
     try:
-        for domain in ("Runtime", "Log", "Network", "Page"):
-            browser.send(f"{domain}.enable")
+        browser.watch()
         browser.send("Page.navigate", url=f"{server}/viewer")
         browser.wait_for("window.viewer !== undefined && (viewer.loaded || viewer.error)")
         yield browser
