@@ -54,6 +54,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--tactile-sensing", dest="tactile_sensing", choices=("off", "exact", "table1"),
                    help="per-tick tactile contacts and the pose estimated from them (Section "
                         "5.2); default: table1 on MuJoCo, off on the rigid plant")
+    p.add_argument("--figures", action=argparse.BooleanOptionalAction, default=True,
+                   help="draw the figures (default: on; off for quick or batch runs)")
     p.add_argument("--animate", action=argparse.BooleanOptionalAction, default=None,
                    help="write an animation of the run (default: on for the paper scenario)")
     p.add_argument("--animation", default="animation.mp4", metavar="FILE",
@@ -95,8 +97,8 @@ def cmd_simulate(args) -> int:
         result = run(sc, source, progress=not args.no_progress)
     except PlannerError as exc:
         return _fail(exc)
-    paths = write_outputs(result, args.output, animation=args.animation if animate else None,
-                          fps=args.animation_fps)
+    paths = write_outputs(result, args.output, figures=args.figures,
+                          animation=args.animation if animate else None, fps=args.animation_fps)
     m = result.metrics
     print(f"scenario {sc.name}: {m['simulated_time_s']:.2f} s simulated in "
           f"{m['wall_time_s']:.2f} s ({m['realtime_ratio']:.2f}x real time)")
@@ -115,7 +117,7 @@ def cmd_simulate(args) -> int:
         print(f"  plant {m['plant']}, tactile sensing {m['tactile_sensing']}: estimated pose off "
               f"by x {1e3 * m['max_abs_estimate_error_after_1s_x_m']:.4f} mm, y "
               f"{1e3 * m['max_abs_estimate_error_after_1s_y_m']:.4f} mm after 1 s")
-    print(f"wrote {len(paths)} files to {args.output}/ (figures: "
-          + ", ".join(p.name for p in paths if p.suffix == ".png")
+    figures = ", ".join(p.name for p in paths if p.suffix == ".png") or "none"
+    print(f"wrote {len(paths)} files to {args.output}/ (figures: {figures}"
           + (f"; animation {args.animation}" if animate else "") + ")")
     return 0

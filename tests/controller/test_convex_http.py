@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import copy
 import json
-import subprocess
 
 import numpy as np
 import pytest
 
 from controller.plan_source import HttpPlanSource, InProcessPlanSource
 from controller.simulate import PAPER_REQUEST, from_dict, run
-from tests.live_server import BIN
+from planner.cli import main
 
 
 def _scenario() -> dict:
@@ -34,15 +33,14 @@ def server(live_server):
     return live_server
 
 
-def test_ellipse_simulated_over_http_matches_in_process(server, tmp_path):
+def test_ellipse_simulated_over_http_matches_in_process(server, tmp_path, capsys):
     f = tmp_path / "ellipse.json"
     f.write_text(json.dumps(_scenario()))
     out = tmp_path / "out"
-    proc = subprocess.run(
-        [str(BIN / "rolling-contacts"), "simulate", "--scenario", str(f), "--service", server,
-         "--no-progress", "-o", str(out)],
-        capture_output=True, text=True, timeout=600, check=False)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+    code = main(["simulate", "--scenario", str(f), "--service", server, "--no-progress",
+                 "-o", str(out)])  # in this process; the server is the real one
+    captured = capsys.readouterr()
+    assert code == 0, captured.out + captured.err
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["slip_events"] == 0 and metrics["separation_events"] == 0
     assert metrics["max_constraint_drift_m"] < 1e-9

@@ -8,14 +8,12 @@ matches the in-process one.
 
 from __future__ import annotations
 
-import subprocess
-
 import httpx
 import numpy as np
 import pytest
-from tests_service_helpers import BIN
 
 import planner
+from planner.cli import main
 from planner.models import Plan
 
 pytestmark = pytest.mark.xdist_group("live-server")  # one server (tests/conftest.py)
@@ -70,16 +68,20 @@ def test_body_too_large_on_the_wire(server):
     assert r.status_code == 413 and r.json()["error"]["code"] == "body_too_large"
 
 
-def test_simulation_driven_over_http_matches_in_process(server, tmp_path):
-    """``rolling-contacts simulate --service URL`` completes, and matches the in-process run."""
+def test_simulation_driven_over_http_matches_in_process(server, tmp_path, capsys):
+    """``rolling-contacts simulate --service URL`` completes, and matches the in-process run.
+
+    The command runs in this process (its console script is tested in
+    tests/planner/test_cli_and_models.py); the server is the real one.
+    """
     out = tmp_path / "http"
-    proc = subprocess.run(
-        [str(BIN / "rolling-contacts"), "simulate", "--service", server, "--duration", "0.2",
-         "--no-progress", "-o", str(out)],
-        capture_output=True, text=True, timeout=600, check=False,
-    )
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "scenario paper" in proc.stdout
+    code = main(["simulate", "--service", server, "--duration", "0.2", "--no-animate",
+                 "--no-figures", "--no-progress", "-o", str(out)])
+    captured = capsys.readouterr()
+    assert code == 0, captured.out + captured.err
+    assert "scenario paper" in captured.out
+    assert (out / "metrics.json").is_file() and not list(out.glob("*.png"))
+    assert "(figures: none)" in captured.out
 
     from dataclasses import replace
 
