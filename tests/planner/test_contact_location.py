@@ -16,7 +16,8 @@ from planner.contact_location import (
 from planner.shapes import Ellipse
 
 
-def _ellipse_request(paper_request, a, b, duration=8.0, rate=1000.0):
+def _ellipse_request(paper_request, a, b, duration=4.0, rate=1000.0):
+    """The paper's request on an ellipse; by default one period of its motion (4 s)."""
     req = copy.deepcopy(paper_request)
     req["object"] = {"shape": {"kind": "ellipse", "semi_axes": [a, b]}, "mass": 0.43}
     req["trajectory"]["duration"] = duration
@@ -61,7 +62,8 @@ def test_eq31_34_ellipse_solution_to_1e9(paper_request, axes):
 
 
 def test_ellipse_with_equal_axes_equals_the_circle_closed_form(paper_request):
-    circle = planner.plan(paper_request)
+    circle = planner.plan(_ellipse_request(paper_request, 0.11, 0.11) | {
+        "object": paper_request["object"]})
     ellipse = planner.plan(_ellipse_request(paper_request, 0.11, 0.11))
     for name in ("phi1", "phi2", "phi1_dot", "phi2_ddot", "f1", "f2", "contact1"):
         np.testing.assert_allclose(ellipse.array(name), circle.array(name), atol=1e-9)
@@ -92,7 +94,7 @@ def test_ellipse_rates_agree_with_differentiating_phi_away_from_critical_switche
     a2 = -np.einsum("ij,ij->i", plan.array("f2"), e12)
     critical = (a2 < a1 - 1e-9).astype(int)
     switches = np.flatnonzero(np.diff(critical))
-    assert len(switches) == 4  # f_r's tilt changes side at t = 1, 3, 5, 7 s: Eq. (20)'s kink
+    assert len(switches) == 2  # f_r's tilt changes side at t = 1, 3 s: Eq. (20)'s kink
     keep = np.ones(len(t), dtype=bool)
     keep[:2] = keep[-2:] = False
     for s in switches:
