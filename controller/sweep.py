@@ -17,7 +17,7 @@ Spec (JSON)::
                  "fields": {"request.friction_coefficient": {"uniform": [0.4, 0.7]},
                             "initial_squeeze": {"choice": [3.0, 4.0]}}},
       "seeds": [0, 1, 2] | {"count": 50, "start": 0},
-      "plot": ["max_abs_error_after_1s_y_m", ...],          # metrics to plot (optional)
+      "plot": ["max_abs_error_after_1s_y_m", ...],          # metrics to plot ([]: none)
       "reference": {"max_abs_error_after_1s_y_m": 0.016}    # bounds drawn on the plots
     }
 
@@ -264,6 +264,10 @@ def expand(spec: dict) -> tuple[list[Run], list[str]]:
     if not isinstance(ref, dict) or not all(
             isinstance(v, (int, float)) and not isinstance(v, bool) for v in ref.values()):
         raise SweepError("reference: an object of metric -> bound (a number)")
+    plot = spec.get("plot")
+    if plot is not None and (not isinstance(plot, list)
+                             or not all(isinstance(m, str) for m in plot)):
+        raise SweepError(f"plot: {plot!r}: a list of metric names ([] for no plots)")
     extra = set(spec) - known
     if extra:
         raise SweepError(f"spec: unknown key(s) {', '.join(sorted(extra))} "
@@ -414,7 +418,8 @@ def sweep(spec: dict, outdir: Path, executor: Executor | None = None, progress: 
                 bar.close()
     rows = [_row(r, done[r.run_id]["metrics"], done[r.run_id]["error"]) for r in runs]
     paths = write_table(rows, outdir)
-    paths += plot_sweep(rows, params, list(spec.get("plot") or DEFAULT_PLOT), outdir,
+    plot = spec.get("plot")
+    paths += plot_sweep(rows, params, list(DEFAULT_PLOT if plot is None else plot), outdir,
                         spec.get("reference"))
     summ = outdir / "summary.json"
     summ.write_text(json.dumps(summary(rows), indent=2, allow_nan=False) + "\n")

@@ -23,6 +23,7 @@ from planner.cli import main
 SPEC = {"base": "paper", "set": {"duration": 0.03},
         "grid": {"initial_squeeze": [3.0, 4.0]}, "seeds": [0, 1],
         "plot": ["max_abs_error_y_m", "f_cc_initial_n"]}
+QUIET = {**SPEC, "plot": []}  # the same runs, no plots
 
 
 def _physics(rows):
@@ -50,11 +51,11 @@ def test_local_and_dask_local_cluster_give_the_same_table_and_resume_runs_nothin
         # one Dask worker process (and its nanny): the table must not depend on the
         # executor; completion out of order is the two-process pool's part above
         with make_executor(cluster="local", workers=1) as dask_ex:
-            dask = sweep(SPEC, tmp_path / "dask", dask_ex, progress=False)
+            dask = sweep(QUIET, tmp_path / "dask", dask_ex, progress=False)
         assert dask.ran == 4
         _same(_physics(local.rows), _physics(dask.rows))
         # one more seed: only the new runs are run
-        more = sweep({**SPEC, "seeds": [0, 1, 2]}, tmp_path / "more", ex, progress=False)
+        more = sweep({**QUIET, "seeds": [0, 1, 2]}, tmp_path / "more", ex, progress=False)
     # the files hold the same table: one row per run, in run order, with params and metrics
     t_local = pq.read_table(tmp_path / "local" / "results.parquet").to_pylist()
     t_dask = pq.read_table(tmp_path / "dask" / "results.parquet").to_pylist()
@@ -67,12 +68,13 @@ def test_local_and_dask_local_cluster_give_the_same_table_and_resume_runs_nothin
         assert r["f_cc_initial_n"] == pytest.approx(r["initial_squeeze"], rel=2e-2)
     assert (tmp_path / "local" / "results.csv").read_text().count("\n") == 5
     assert (tmp_path / "local" / "sweep_f_cc_initial_n.png").stat().st_size > 10_000
+    assert not list((tmp_path / "dask").glob("*.png"))  # "plot": [] draws none
     # resuming: nothing is re-run (no executor is even started), the table is the same
-    again = sweep(SPEC, tmp_path / "local", progress=False)
+    again = sweep(QUIET, tmp_path / "local", progress=False)
     assert again.ran == 0 and again.reused == 4
     _same(again.rows, local.rows)
     assert more.ran == 6
-    more_resumed = sweep({**SPEC, "seeds": [0, 1, 2]}, tmp_path / "local", progress=False,
+    more_resumed = sweep({**QUIET, "seeds": [0, 1, 2]}, tmp_path / "local", progress=False,
                          executor=_InProcess([0, 1]))
     assert more_resumed.ran == 2 and more_resumed.reused == 4
     _same(_physics(more_resumed.rows), _physics(more.rows))
@@ -129,6 +131,8 @@ def test_random_sample_is_reproducible_and_keys_follow_parameters():
     ({"seeds": {"count": 0}}, "seeds.count"),
     ({"base": "nope"}, "no scenario 'nope'"),
     ({"colour": 1}, "unknown key"),
+    ({"plot": "max_abs_error_y_m"}, "plot: 'max_abs_error_y_m': a list of metric names"),
+    ({"plot": [1]}, "a list of metric names"),
 ])
 def test_bad_specs_are_refused_with_the_field_named(spec, words):
     with pytest.raises(SweepError, match=words):
