@@ -35,6 +35,27 @@ log = logging.getLogger("service")
 
 _CTX = multiprocessing.get_context("forkserver")
 _CTX.set_forkserver_preload(["service.worker"])
+
+
+def _ensure_forkserver() -> None:
+    """Start the forkserver, if it is not running, without the working directory on its path.
+
+    Python 3.11's forkserver runs ``python -c ...``, whose ``sys.path`` starts with the
+    working directory and ignores the parent's path, so a server started from a
+    directory holding a ``service/`` package of its own would preload and fork *that*
+    ``service.worker``. ``PYTHONSAFEPATH`` (Python 3.11+) leaves the directory out.
+    """
+    from multiprocessing import forkserver
+
+    old = os.environ.get("PYTHONSAFEPATH")
+    os.environ["PYTHONSAFEPATH"] = "1"
+    try:
+        forkserver.ensure_running()
+    finally:
+        if old is None:
+            os.environ.pop("PYTHONSAFEPATH", None)
+        else:
+            os.environ["PYTHONSAFEPATH"] = old
 # One BLAS thread per solver process: the pools are the parallelism.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
@@ -58,6 +79,7 @@ class Worker:
     def __init__(self, pool: str, nice: int, memory_bytes: int):
         from service import worker_entry
 
+        _ensure_forkserver()
         self.conn, child = _CTX.Pipe(duplex=True)
         self.proc = _CTX.Process(target=worker_entry.main, args=(child, nice, memory_bytes),
                                  name=f"rolling-contacts-solver-{pool}", daemon=True)
