@@ -365,7 +365,8 @@ class Plant:
         for i in range(2):
             fn, ft = normal[i], tangential[i]
             self.events.update(t, "separation", i + 1, fn < 0.0, fn, min)  # Eq. (15)
-            ratio = abs(ft) / fn if fn > 0 else np.inf
+            # |f_t| / f_n; at f_n = 0, Eq. (16) holds only with f_t = 0 (ratio 0)
+            ratio = abs(ft) / fn if fn > 0 else (np.inf if ft != 0 else 0.0)
             self.events.update(t, "slip", i + 1, fn >= 0.0 and ratio > self.mu,
                                ratio - self.mu, max)  # Eq. (16)
             self.events.update(t, "palm_edge", i + 1, abs(d[i]) > half_length,
@@ -381,7 +382,7 @@ class Plant:
         """
         fn, ft = np.asarray(normal, dtype=float), np.asarray(tangential, dtype=float)
         with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(fn > 0, np.abs(ft) / fn, np.inf)
+            ratio = np.where(fn > 0, np.abs(ft) / fn, np.where(ft != 0, np.inf, 0.0))
         active = np.any((fn < 0.0) | ((fn >= 0.0) & (ratio > self.mu))
                         | (np.abs(d) > half_length), axis=1)
         visit = active.copy()

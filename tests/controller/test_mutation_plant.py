@@ -278,6 +278,15 @@ def test_unilateral_checks_eqs_15_16_and_the_palm_edge_at_their_boundaries():
     touching = Plant(System(), np.zeros(2))
     touching.check(0.0, _cs([0.0, 1.0], [0.0, 0.0], [0.0, 0.0]), half)  # f.n = 0: no separation
     assert touching.events.count("separation") == 0
+    assert touching.events.count("slip") == 0  # |f_t| = 0 <= mu f_n = 0: Eq. (16) holds
+    touching.check(0.001, _cs([0.0, 1.0], [1e-9, 0.0], [0.0, 0.0]), half)  # f_t without f_n
+    assert [(e.kind, e.contact, e.worst) for e in touching.events.events] == [
+        ("slip", 1, np.inf)]
+    many = Plant(System(), np.zeros(2))
+    many.check_many(np.array([0.0, 0.001]), np.array([[0.0, 1.0], [0.0, 1.0]]),
+                    np.array([[0.0, 0.0], [1e-9, 0.0]]), np.zeros((2, 2)), half)
+    assert [e.as_dict() for e in many.events.events] == [
+        e.as_dict() for e in touching.events.events]
     plant.check(0.001, _cs([2.0, -0.5], [-1.2, 0.0], [0.0, 0.08]), half)
     plant.check(0.002, _cs([2.0, -0.7], [1.3, 0.0], [-0.076, 0.09]), half)
     plant.check(0.003, _cs([2.0, -0.6], [0.2, 0.0], [0.0, 0.0]), half)
