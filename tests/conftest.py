@@ -1,5 +1,5 @@
-"""Suite-wide fixtures and hooks: one live server per worker, and a hook that acts only
-under mutmut (``make mutate-controller``).
+"""Suite-wide fixtures and hooks: one live server per worker, tests that run last in
+their module, and a hook that acts only under mutmut (``make mutate-controller``).
 
 mutmut 3 switches mutants at call time in children forked from a process that has
 already run tests. The controller compiles its CasADi models once and caches them at
@@ -85,6 +85,23 @@ def pytest_runtest_logreport(report) -> None:
 
         with open("mutmut-killers.jsonl", "a") as out:
             out.write(json.dumps({"mutant": mutant, "test": report.nodeid}) + "\n")
+
+
+def pytest_configure(config) -> None:
+    config.addinivalue_line(
+        "markers", "last_in_module: run after the module's other tests (e.g. one that stops "
+        "the module's server), in whatever order the others were collected or shuffled")
+
+
+@pytest.hookimpl(trylast=True)  # after any plugin that reorders
+def pytest_collection_modifyitems(items) -> None:
+    """Move the tests marked ``last_in_module`` behind the other tests of their module."""
+    last = [i for i in items if i.get_closest_marker("last_in_module")]
+    for item in last:
+        items.remove(item)
+        ends = [k for k, other in enumerate(items)
+                if getattr(other, "module", None) is item.module]
+        items.insert(ends[-1] + 1 if ends else len(items), item)
 
 
 # The modules that use `live_server` carry this xdist group, so they run on one worker

@@ -33,7 +33,7 @@ ENV = {
     "ROLLING_CONTACTS_BODY_TIMEOUT_S": "0.5",
     "ROLLING_CONTACTS_MAX_HEADER_BYTES": "4096",
     "ROLLING_CONTACTS_LARGE_QUEUE": "1",
-    "ROLLING_CONTACTS_SHUTDOWN_TIMEOUT_S": "2",
+    "ROLLING_CONTACTS_SHUTDOWN_TIMEOUT_S": "1",
 }
 # The paper's 8001 samples on a per-sample conic backend: about 20 s of solving, so "large".
 SLOW = {**PAPER_PLAN, "backend": "cvxpy:ECOS"}
@@ -270,15 +270,14 @@ def test_docs_render_offline_in_headless_chromium(server, tmp_path):
         browser.close()
 
 
-def test_sigterm_is_graceful_and_exits_0():
-    env = {**ENV, "ROLLING_CONTACTS_SHUTDOWN_TIMEOUT_S": "1"}
-    with serve(env) as (url, proc, log):
-        server_proc = psutil.Process(proc.pid)
-        children = server_proc.children(recursive=True)
-        job = _post_in_thread(url, SLOW)  # in flight when SIGTERM comes
-        _wait(lambda: _pools(url)["large"]["busy"] == 1, "large request running")
-        proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=60) == 0, log.read_text()[-3000:]
-        job["thread"].join(60)
+@pytest.mark.last_in_module  # it stops the module's server
+def test_sigterm_is_graceful_and_exits_0(server):
+    url, server_proc, log = server
+    children = server_proc.children(recursive=True)
+    job = _post_in_thread(url, SLOW)  # in flight when SIGTERM comes
+    _wait(lambda: _pools(url)["large"]["busy"] == 1, "large request running")
+    server_proc.send_signal(signal.SIGTERM)
+    assert server_proc.wait(timeout=60) == 0, log.read_text()[-3000:]
+    job["thread"].join(60)
     gone = psutil.wait_procs(children, timeout=10)[1]
     assert gone == [], f"solver processes left behind: {gone}"
