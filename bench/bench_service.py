@@ -174,14 +174,15 @@ def latency(args) -> None:
                 servers[label] = f"http://127.0.0.1:{port}"
         clients: dict[str, Any] = {k: httpx.Client(base_url=u, timeout=60)
                                    for k, u in servers.items()}
-        last = list(servers)[-1]  # the same server through the standard library's client
-        clients[f"{last} http.client"] = _StdlibClient(servers[last])
-        servers[f"{last} http.client"] = servers[last]
+        last = list(servers)[-1]
         import psutil
 
         ps = {label: psutil.Process(proc.pid) for label, proc in zip(servers, procs)}
-        if procs:
-            ps[f"{last} http.client"] = ps[last]
+        for label in list(servers):  # each server also through the standard library's client
+            clients[f"{label} http.client"] = _StdlibClient(servers[label])
+            servers[f"{label} http.client"] = servers[label]
+            if label in ps:
+                ps[f"{label} http.client"] = ps[label]
         cpu: dict[tuple[str, str], list[float]] = {}
         formats = ["json", "npz", "arrow"]
         planner.plan(request)  # warm: imports, spline set-up

@@ -18,12 +18,19 @@ columns with the same dtypes as raw little-endian buffers:
 
 Both decode back to a :class:`~planner.models.Plan` equal to the original
 (:func:`decode_plan`); a test holds every column identical, bit for bit.
+
+:func:`write_plan` writes the same bytes as :func:`encode_plan` piece by piece
+into a file-like sink (the service's solver process streams a large reply that
+way, :mod:`service.worker`): JSON one field at a time, npz one zip member at a
+time, Arrow one IPC buffer at a time. After each piece whose bytes are final it
+calls the sink's ``commit()`` if it has one.
 """
 
 from __future__ import annotations
 
 import io
 import json
+from collections.abc import Callable
 from enum import Enum
 from typing import Any
 
@@ -76,15 +83,43 @@ def encode_npz(plan: Plan, *, compress: bool = False) -> bytes:
         Deflate each member (smaller, slower to write and read). HTTP clients
         usually ask for gzip on the whole body instead (``Accept-Encoding``).
     """
-    columns, meta = _split(plan)
-    members = dict(columns)
-    members[_META_KEY] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    members = _npz_members(plan)
     buf = io.BytesIO()
     if compress:
         np.savez_compressed(buf, **members)  # type: ignore[arg-type]
     else:
         np.savez(buf, **members)  # type: ignore[arg-type]
     return buf.getvalue()
+
+
+def _npz_members(plan: Plan) -> dict[str, np.ndarray]:
+    columns, meta = _split(plan)
+    members = dict(columns)
+    members[_META_KEY] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    return members
+
+
+def _committer(sink: Any) -> Callable[[], None]:
+    return getattr(sink, "commit", None) or (lambda: None)
+
+
+def write_npz(plan: Plan, sink: Any) -> None:
+    """Write :func:`encode_npz`'s bytes (uncompressed) into a seekable ``sink``, member by member.
+
+    The loop of ``numpy.savez`` (a stored zip64 member per array, written with
+    ``numpy.lib.format.write_array``, the central directory at the end), with
+    ``sink.commit()`` after each member: ``zipfile`` seeks back only to the header
+    of the member it is writing, so the bytes before it are final.
+    """
+    import zipfile
+
+    commit = _committer(sink)
+    with zipfile.ZipFile(sink, mode="w", compression=zipfile.ZIP_STORED, allowZip64=True) as zipf:
+        for key, value in _npz_members(plan).items():
+            with zipf.open(key + ".npy", "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
+            commit()
+    commit()
 
 
 def decode_npz_columns(data: bytes) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -102,6 +137,35 @@ def encode_arrow(plan: Plan) -> bytes:
     """Encode the plan as one Arrow IPC stream (see the module docstring for its layout)."""
     import pyarrow as pa
 
+    sink = pa.BufferOutputStream()
+    _write_arrow_stream(plan, sink)
+    return sink.getvalue().to_pybytes()
+
+
+class _AppendOnly:
+    """A sink seen as an append-only stream: every write is final, so each is committed."""
+
+    def __init__(self, sink: Any):
+        self._sink, self._commit = sink, _committer(sink)
+        self.closed = False
+
+    def write(self, data: Any) -> int:
+        n = self._sink.write(data)
+        self._commit()
+        return n
+
+    def flush(self) -> None:
+        self._sink.flush()
+
+
+def write_arrow(plan: Plan, sink: Any) -> None:
+    """Write :func:`encode_arrow`'s bytes into ``sink``, committing after each IPC buffer."""
+    _write_arrow_stream(plan, _AppendOnly(sink))
+
+
+def _write_arrow_stream(plan: Plan, sink: Any) -> None:
+    import pyarrow as pa
+
     columns, meta = _split(plan)
     arrays, fields = [], []
     for name, col in columns.items():
@@ -116,10 +180,8 @@ def encode_arrow(plan: Plan) -> bytes:
         fields.append(pa.field(name, arr.type, nullable=False))
     schema = pa.schema(fields, metadata={_ARROW_META_KEY: json.dumps(meta).encode()})
     batch = pa.record_batch(arrays, schema=schema)
-    sink = pa.BufferOutputStream()
     with pa.ipc.new_stream(sink, schema) as writer:
         writer.write_batch(batch)
-    return sink.getvalue().to_pybytes()
 
 
 def decode_arrow_columns(data: bytes) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -143,7 +205,41 @@ def decode_arrow_columns(data: bytes) -> tuple[dict[str, np.ndarray], dict[str, 
     return columns, meta
 
 
+# --------------------------------------------------------------------------- JSON
+
+
+def write_json(plan: Plan, sink: Any) -> None:
+    """Write :func:`~planner.models.dump_plan_json`'s bytes into ``sink``, one field at a time.
+
+    The same document: ``{``, then per field its orjson-quoted name, ``:`` and its
+    orjson value (the same options), separated by ``,``, then ``}``; a test holds
+    the bytes equal to the one-call encoding.
+    """
+    import orjson
+
+    from planner.models import plan_json_fields
+
+    commit = _committer(sink)
+    sep = b"{"
+    for name, value in plan_json_fields(plan).items():
+        sink.write(sep + orjson.dumps(name) + b":")
+        sink.write(orjson.dumps(value, option=orjson.OPT_SERIALIZE_NUMPY))
+        commit()
+        sep = b","
+    sink.write(b"}" if sep == b"," else b"{}")
+    commit()
+
+
 # --------------------------------------------------------------------------- dispatch
+
+
+def write_plan(plan: Plan, fmt: str, sink: Any) -> None:
+    """Write ``plan`` as ``json``, ``npz`` or ``arrow`` into ``sink``: :func:`encode_plan`'s bytes."""
+    writers = {"json": write_json, "npz": write_npz, "arrow": write_arrow}
+    if fmt not in writers:
+        raise ValueError(f"format: {fmt!r} is not one of json, npz, arrow")
+    writers[fmt](plan, sink)
+
 
 
 def encode_plan(plan: Plan, fmt: str) -> bytes:

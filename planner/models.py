@@ -820,8 +820,17 @@ def dump_plan_json(plan: Plan) -> bytes:
     """
     import orjson
 
-    doc = {}
-    for name, info in Plan.model_fields.items():
+    return orjson.dumps(plan_json_fields(plan), option=orjson.OPT_SERIALIZE_NUMPY)
+
+
+def plan_json_fields(plan: Plan) -> dict[str, Any]:
+    """The plan's fields as orjson writes them: numeric columns as numpy, the rest as JSON values.
+
+    One document for :func:`dump_plan_json` and for the piecewise writer that streams
+    the same bytes (:func:`planner.encoding.write_json`).
+    """
+    doc: dict[str, Any] = {}
+    for name in Plan.model_fields:
         value = getattr(plan, name)
         if isinstance(value, np.ndarray) and value.dtype.kind not in "OU":
             doc[name] = value
@@ -833,7 +842,7 @@ def dump_plan_json(plan: Plan) -> bytes:
             doc[name] = value.value
         else:
             doc[name] = value
-    return orjson.dumps(doc, option=orjson.OPT_SERIALIZE_NUMPY)
+    return doc
 
 
 def as_request(model: type[_Model], data: Any) -> Any:

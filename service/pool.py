@@ -81,28 +81,43 @@ class Worker:
         return backends
 
     async def call(self, job: str, request: Any) -> tuple:
-        """Send a job and wait, without blocking the event loop, for the answer."""
-        loop = asyncio.get_running_loop()
+        """Send a job and wait, without blocking the event loop, for the first answer.
+
+        A whole reply comes back as ``("ok", body)`` (read from the reply buffer if it
+        was there), an ``("error", ...)`` or ``("internal", ...)``; a streamed one as
+        its first ``("part", offset, size)``: read it with :meth:`read`, and the next
+        messages with :meth:`receive`, up to ``("end", offset, size)``.
+        """
         self.conn.send((job, request))
-        readable = loop.create_future()
+        answer = await self.receive()
+        if answer[0] == "end":  # the whole body is in the reply buffer: one copy out
+            return ("ok", self.read(answer[1], answer[2]))
+        return answer
+
+    async def receive(self) -> tuple:
+        """Wait, without blocking the event loop, for the worker's next message; return it."""
         fd = self.conn.fileno()
-        loop.add_reader(fd, _resolve, readable)
+        if not self.conn.poll():
+            loop = asyncio.get_running_loop()
+            readable = loop.create_future()
+            loop.add_reader(fd, _resolve, readable)
+            try:
+                await readable
+            finally:
+                loop.remove_reader(fd)
+            os.set_blocking(fd, True)  # uvloop's add_reader makes it non-blocking
         try:
-            await readable
-        finally:
-            loop.remove_reader(fd)
-        os.set_blocking(fd, True)  # uvloop's add_reader makes it non-blocking
-        try:
-            answer = self.conn.recv()
+            return self.conn.recv()
         except (EOFError, OSError):
             raise WorkerDied(f"solver process {self.pid} ended with code "
                              f"{self.proc.exitcode}") from None
-        if answer[0] == "shared":  # the body is in the reply buffer: one copy out
-            try:
-                return ("ok", read_reply(self.reply_fd, answer[1]))
-            except OSError as exc:  # closed by a shutdown meanwhile
-                raise WorkerDied(f"reply buffer of solver process {self.pid}: {exc}") from None
-        return answer
+
+    def read(self, offset: int, size: int) -> bytes:
+        """Read ``size`` bytes of the reply buffer from ``offset``."""
+        try:
+            return read_reply(self.reply_fd, size, offset)
+        except OSError as exc:  # closed by a shutdown meanwhile
+            raise WorkerDied(f"reply buffer of solver process {self.pid}: {exc}") from None
 
     def kill(self) -> None:
         """SIGKILL the process (idempotent)."""
@@ -249,15 +264,15 @@ class Pool:
                     "queued": len(self._waiters)}
 
 
-def read_reply(fd: int | None, size: int) -> bytes:
-    """Read the first ``size`` bytes of a worker's reply buffer."""
-    if fd is None:  # pragma: no cover - the worker only says "shared" when it has one
+def read_reply(fd: int | None, size: int, offset: int = 0) -> bytes:
+    """Read ``size`` bytes of a worker's reply buffer from ``offset``."""
+    if fd is None:  # pragma: no cover - the worker only uses it when it has one
         raise WorkerDied("a shared reply from a solver process without a reply buffer")
     parts, done = [b""], 0
     while done < size:  # one pread up to 2 GB on Linux
-        part = os.pread(fd, size - done, done)
+        part = os.pread(fd, size - done, offset + done)
         if not part:
-            raise WorkerDied(f"the reply buffer ended at {done} of {size} bytes")
+            raise WorkerDied(f"the reply buffer ended at {offset + done} of {offset + size} bytes")
         parts.append(part)
         done += len(part)
     return parts[1] if len(parts) == 2 else b"".join(parts)

@@ -6,7 +6,8 @@ it the job and waits for the answer, the client's disconnection or the time
 limit, whichever comes first. At the limit (504 ``solver_time_limit``) or on
 disconnection the worker is killed, reaped and replaced
 (:meth:`service.pool.Pool.replace`): the work stops, and the slot is held until
-it has. The limit counts the time spent queued.
+it has. The limit counts the time spent queued, and for a reply streamed while
+the worker encodes it (:mod:`service.stream`) it runs to the end of the stream.
 
 Only :class:`planner.errors.PlannerError` subclasses become 4xx (mapped in the
 worker by :func:`service.errors.planner_error_fields`); any other exception in
@@ -24,6 +25,7 @@ from fastapi import Request, Response
 
 from service.errors import ServiceError, fields_response, log
 from service.pool import Pool, QueueFull, Stopped, Worker, WorkerDied
+from service.stream import StreamedReply, disconnected
 
 
 class ClientGone(Exception):
@@ -39,17 +41,9 @@ def pools_or_503(request: Request) -> dict[str, Pool]:
     return state.pools
 
 
-async def _disconnected(request: Request) -> None:
-    """Return when the client has gone (the ASGI ``http.disconnect`` message)."""
-    while True:
-        message = await request.receive()
-        if message["type"] == "http.disconnect":
-            return
-
-
 async def _answer(worker: Worker, job: str, payload: Any, request: Request) -> tuple:
     call = asyncio.ensure_future(worker.call(job, payload))
-    gone = asyncio.ensure_future(_disconnected(request))
+    gone = asyncio.ensure_future(disconnected(request.receive))
     try:
         await asyncio.wait({call, gone}, return_when=asyncio.FIRST_COMPLETED)
     finally:
@@ -65,14 +59,16 @@ async def run_solve(request: Request, cost_class: str, job: str, payload: Any,
                     media_type: str = "application/json") -> Response:
     """``job`` on ``payload`` in a worker of pool ``cost_class``; the HTTP answer.
 
-    A successful answer is sent as the worker encoded it, with ``media_type``.
+    A successful answer is sent as the worker encoded it, with ``media_type``: whole,
+    or, for a large one, streamed as the worker writes it (:class:`StreamedReply`).
     """
     settings = request.app.state.settings
     pool = pools_or_503(request)[cost_class]
     limit = settings.solver_time_limit_s
+    deadline = asyncio.get_running_loop().time() + limit
     worker: Worker | None = None
     try:
-        async with asyncio.timeout(limit):
+        async with asyncio.timeout_at(deadline):
             worker = await pool.acquire()
             answer = await _answer(worker, job, payload, request)
     except QueueFull:
@@ -88,14 +84,9 @@ async def run_solve(request: Request, cost_class: str, job: str, payload: Any,
                            headers={"Retry-After": "1"}) from None
     except BaseException as exc:  # time limit, client gone, worker died, server cancelled
         if worker is not None:
-            await _stop(pool, worker)
+            await stop_worker(pool, worker)
         if isinstance(exc, TimeoutError):
-            raise ServiceError(
-                504, "solver_time_limit",
-                f"the request took longer than the solver time limit of {limit:g} s "
-                "(ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S); the work was stopped. Shorten the "
-                "trajectory or pick a faster backend",
-            ) from None
+            raise time_limit_error(limit) from None
         if isinstance(exc, ClientGone) and worker is not None:
             log.info("client went away during a %s; solver process %d stopped", job, worker.pid)
             return Response(status_code=499)
@@ -105,8 +96,10 @@ async def run_solve(request: Request, cost_class: str, job: str, payload: Any,
                                f"the solver process died ({exc}); please report this request",
                                headers={"Connection": "close"}) from None
         raise
-    pool.release(worker)
     kind, *rest = answer
+    if kind == "part":  # the slot stays taken until the stream has ended
+        return StreamedReply(pool, worker, tuple(answer), media_type, deadline, job, limit)
+    pool.release(worker)
     if kind == "ok":
         return Response(rest[0], media_type=media_type)
     if kind == "error":
@@ -118,7 +111,17 @@ async def run_solve(request: Request, cost_class: str, job: str, payload: Any,
                        headers={"Connection": "close"})
 
 
-async def _stop(pool: Pool, worker: Worker) -> None:
+def time_limit_error(limit: float) -> ServiceError:
+    """Build the 504 ``solver_time_limit`` of a request stopped at ``limit`` [s]."""
+    return ServiceError(
+        504, "solver_time_limit",
+        f"the request took longer than the solver time limit of {limit:g} s "
+        "(ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S); the work was stopped. Shorten the "
+        "trajectory or pick a faster backend",
+    )
+
+
+async def stop_worker(pool: Pool, worker: Worker) -> None:
     """Kill the worker and wait until it has gone; the replacement starts in the background."""
     worker.kill()
     with contextlib.suppress(BaseException):

@@ -1,25 +1,53 @@
-"""Large replies travel from the solver process through its reply buffer, unchanged (issue 13).
+"""Large replies stream from the solver process as it encodes them, unchanged (issue 13).
 
 A body over ``service.worker.INLINE_BYTES`` is written by the worker into its
-memfd and read by the server with one ``pread`` (:mod:`service.worker`,
-:func:`service.pool.read_reply`); these tests hold that the HTTP body is then
-byte for byte the in-process encoding of the same plan, in every format.
+memfd piece by piece (:class:`service.worker.ReplySink`,
+:func:`planner.encoding.write_plan`); the server sends each final part as it is
+announced, chunked (:mod:`service.stream`). These tests hold that the HTTP body
+is then byte for byte the in-process encoding of the same plan in every format,
+with and without gzip; that the piecewise writers write exactly the one-call
+encodings; and that a stream that cannot finish ends the connection (an error
+for the client, never a truncated success) with the worker replaced.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
+import json
+import multiprocessing
 import os
+import signal
+import socket
+import time
+from urllib.parse import urlsplit
 
+import h11
+import httpx
 import numpy as np
+import psutil
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import planner
-from planner.encoding import MEDIA_TYPES, decode_plan, encode_plan
-from planner.models import Plan
+from planner.encoding import (
+    MEDIA_TYPES,
+    decode_plan,
+    encode_plan,
+    write_arrow,
+    write_json,
+    write_npz,
+)
+from planner.models import Plan, dump_plan_json
 from service.pool import read_reply
-from service.worker import INLINE_BYTES, reply_buffer, write_reply
+from service.routes.examples import PAPER_PLAN
+from service.worker import INLINE_BYTES, PART_BYTES, ReplySink, reply_buffer
+from tests.conftest import LIVE_SERVER_GROUP
 
-# 1001 samples (the test server's limit): every format is over INLINE_BYTES.
+pytestmark = pytest.mark.xdist_group(LIVE_SERVER_GROUP)
+
+# 1001 samples (the test server's limit): every format is over INLINE_BYTES and PART_BYTES.
 LONG = {"trajectory": {"kind": "sinusoid", "duration": 1.0, "rate": 1000.0}}
 
 
@@ -34,12 +62,16 @@ def _with_solve_time(plan: Plan, seconds: float) -> Plan:
         update={"solve_time_s": seconds})})
 
 
+@pytest.mark.parametrize("encoding", ["identity", "gzip"])
 @pytest.mark.parametrize("fmt", ["json", "npz", "arrow"])
-def test_large_reply_is_the_in_process_encoding_byte_for_byte(app, client, reference, fmt):
+def test_streamed_reply_is_the_in_process_encoding_byte_for_byte(client, reference, fmt,
+                                                                  encoding):
     r = client.post("/v1/plans", json=LONG, headers={"Accept": MEDIA_TYPES[fmt],
-                                                     "Accept-Encoding": "identity"})
+                                                     "Accept-Encoding": encoding})
     assert r.status_code == 200, r.text
-    assert len(r.content) > INLINE_BYTES  # so it went through the reply buffer
+    assert "content-length" not in r.headers  # streamed: sent before its length was known
+    assert r.headers.get("content-encoding") == (None if encoding == "identity" else "gzip")
+    assert len(r.content) > PART_BYTES
     got = decode_plan(r.content, fmt)
     for name in Plan.model_fields:
         a, b = getattr(got, name), getattr(reference, name)
@@ -50,22 +82,241 @@ def test_large_reply_is_the_in_process_encoding_byte_for_byte(app, client, refer
             else:
                 assert np.array_equal(a, b), name
     # apart from the solver's own wall time, the bytes are the in-process encoding's
-    expected = encode_plan(_with_solve_time(reference, got.solver.solve_time_s), fmt)
-    assert r.content == expected
-    # and the worker's reply buffer holds exactly that body
-    sizes = [os.fstat(w.reply_fd).st_size for w in app.state.pools["small"].workers
-             if w.reply_fd is not None]
-    assert len(r.content) in sizes
+    assert r.content == encode_plan(_with_solve_time(reference, got.solver.solve_time_s), fmt)
 
 
-def test_reply_buffer_round_trip_grows_and_shrinks():
+def test_small_replies_keep_their_content_length(client):
+    plain = {"Accept-Encoding": "identity"}
+    r = client.post("/v1/plans", headers=plain, json={"trajectory": {
+        "kind": "sinusoid", "duration": 0.1, "rate": 100.0}})
+    assert r.status_code == 200 and int(r.headers["content-length"]) == len(r.content)
+    bad = client.post("/v1/plans", headers=plain, json={**LONG, "backend": "no-such-backend"})
+    assert bad.status_code == 422 and int(bad.headers["content-length"]) == len(bad.content)
+
+
+# --------------------------------------------------------------------------- the writers
+
+_PLANS = st.builds(
+    lambda duration, rate, fc: {"trajectory": {"kind": "sinusoid", "duration": duration,
+                                               "rate": rate}, "critical_force": fc},
+    st.sampled_from([0.05, 0.2, 0.5]), st.sampled_from([20.0, 100.0]),
+    st.floats(0.5, 40.0))
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(request=_PLANS)
+def test_piecewise_writers_write_the_one_call_encodings(request):
+    plan = planner.plan(request)  # feasible or not: an infeasible plan has a diagnosis
+    expected = {"json": dump_plan_json(plan), "npz": encode_plan(plan, "npz"),
+                "arrow": encode_plan(plan, "arrow")}
+    assert expected["json"] == plan.model_dump_json().encode()
+    for fmt, writer in (("json", write_json), ("npz", write_npz), ("arrow", write_arrow)):
+        buf = io.BytesIO()
+        writer(plan, buf)
+        assert buf.getvalue() == expected[fmt], fmt
+
+
+def _drain(conn) -> list[tuple]:
+    out = []
+    while conn.poll():
+        out.append(conn.recv())
+    return out
+
+
+def test_reply_sink_parts_tile_the_body_and_are_never_rewritten(reference):
+    """Through a real memfd and pipe: the parts and the end cover the body in order, once."""
     fd = reply_buffer()
     assert fd is not None, "os.memfd_create is expected on Linux"
+    ours, theirs = multiprocessing.Pipe()
+    sink = ReplySink(fd, ours)
     try:
-        for size in (3 * INLINE_BYTES + 7, 10, 0, INLINE_BYTES + 1):
-            body = os.urandom(size)
-            write_reply(fd, body)
-            assert os.fstat(fd).st_size == size  # sized to the reply: no stale tail kept
-            assert read_reply(fd, size) == body
+        for fmt in ("json", "npz", "arrow", "json"):  # reused: no stale tail is read
+            sink.reset()
+            {"json": write_json, "npz": write_npz, "arrow": write_arrow}[fmt](reference, sink)
+            last = sink.finish()
+            messages = [*_drain(theirs), last]
+            assert [m[0] for m in messages] == ["part"] * (len(messages) - 1) + ["end"]
+            assert len(messages) >= 2, "a 1001-sample plan streams in more than one piece"
+            at, body = 0, b""
+            for _, offset, size in messages:
+                assert offset == at and (size >= PART_BYTES or _ == "end")
+                body += read_reply(fd, size, offset)
+                at += size
+            assert body == encode_plan(reference, fmt)
+        sink.reset()  # a small body: inline, nothing announced
+        sink.write(b"x" * 10)
+        assert sink.finish() == ("ok", b"x" * 10) and not theirs.poll()
+        sink.reset()  # bytes already announced cannot be rewritten
+        sink.write(b"y" * PART_BYTES)
+        sink.commit()
+        sink.seek(0)
+        with pytest.raises(ValueError, match="already sent"):
+            sink.write(b"z")
     finally:
+        ours.close()
+        theirs.close()
         os.close(fd)
+
+
+def test_reply_buffer_keeps_its_pages_but_not_a_far_larger_tail(monkeypatch):
+    monkeypatch.setattr("service.worker.KEEP_BYTES", KEEP_BYTES := 4 * INLINE_BYTES)
+    fd = reply_buffer()
+    ours, theirs = multiprocessing.Pipe()
+    sink = ReplySink(fd, ours)
+    try:
+        for size, kept in ((3 * INLINE_BYTES, 3 * INLINE_BYTES), (INLINE_BYTES + 1, 3 * INLINE_BYTES),
+                           (2 * KEEP_BYTES + 8, 2 * KEEP_BYTES + 8), (INLINE_BYTES + 1, INLINE_BYTES + 1)):
+            sink.reset()
+            sink.write(os.urandom(16) * (size // 16) + b"!" * (size % 16))
+            kind, offset, n = sink.finish()
+            assert (kind, offset, n) == ("end", 0, size)
+            assert os.fstat(fd).st_size == kept
+            _drain(theirs)
+    finally:
+        ours.close()
+        theirs.close()
+        os.close(fd)
+
+
+# --------------------------------------------------------------------------- on a real server
+
+
+def _server_process(url: str) -> psutil.Process:
+    port = str(urlsplit(url).port)
+    for p in psutil.process_iter(["cmdline"]):
+        cmd = p.info["cmdline"] or []
+        if "serve" in cmd and port in cmd:
+            return p
+    raise AssertionError(f"no server process on port {port}")
+
+
+def _small_worker(server: psutil.Process) -> psutil.Process:
+    """The small pool's solver process (nice 0) of a one-worker-per-pool server."""
+    for fs in server.children():
+        if "forkserver" in " ".join(fs.cmdline()):
+            for p in fs.children():
+                if p.status() != psutil.STATUS_ZOMBIE and p.nice() < 10:
+                    return p
+    raise AssertionError("no small solver process")
+
+
+def _pools(url: str) -> dict:
+    return httpx.get(f"{url}/readyz", timeout=10).json()["pools"]
+
+
+def _wait(predicate, what: str, tries: int = 600):
+    for _ in range(tries):  # bounded wait on state, not a timing assertion
+        if predicate():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"never happened: {what}")
+
+
+def _request(url: str) -> socket.socket:
+    u = urlsplit(url)
+    s = socket.create_connection((u.hostname, u.port), timeout=30)
+    body = json.dumps(PAPER_PLAN).encode()
+    s.sendall(b"POST /v1/plans HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+              b"Accept-Encoding: identity\r\nContent-Length: %d\r\n\r\n%s" % (len(body), body))
+    return s
+
+
+def _read_until_quiet(s: socket.socket, data: bytearray, quiet_s: float) -> bool:
+    """Read into ``data`` until the peer closes (False) or sends nothing for ``quiet_s`` (True)."""
+    s.settimeout(quiet_s)
+    while True:
+        try:
+            chunk = s.recv(1 << 20)
+        except TimeoutError:
+            return True
+        if not chunk:
+            return False
+        data += chunk
+
+
+def _h11_verdict(data: bytes) -> str:
+    """What a real HTTP client library makes of ``data`` followed by the end of the connection."""
+    conn = h11.Connection(h11.CLIENT)
+    conn.send(h11.Request(method="POST", target="/v1/plans", headers=[("Host", "x"),
+                                                                       ("Content-Length", "0")]))
+    conn.send(h11.EndOfMessage())
+    conn.receive_data(data)
+    conn.receive_data(b"")
+    try:
+        while True:
+            event = conn.next_event()
+            if isinstance(event, h11.EndOfMessage):
+                return "complete"
+            if event is h11.NEED_DATA:
+                return "incomplete"
+    except h11.RemoteProtocolError as exc:
+        return f"error: {exc}"
+
+
+def _stalled_mid_stream(url: str, worker: psutil.Process) -> tuple[socket.socket, bytearray]:
+    """A paper plan whose solver process is stopped (SIGSTOP) after its first part went out.
+
+    Retries when the worker had already sent its last part (nothing left to interrupt).
+    """
+    for _ in range(8):
+        s = _request(url)
+        data = bytearray()
+        s.settimeout(30)
+        while b"\r\n\r\n" not in data:  # the headers go out with the first part
+            data += s.recv(1 << 16)
+        worker.send_signal(signal.SIGSTOP)
+        head = bytes(data).split(b"\r\n\r\n", 1)[0].lower()
+        assert head.startswith(b"http/1.1 200") and b"transfer-encoding: chunked" in head
+        if _read_until_quiet(s, data, 1.0) and not data.endswith(b"\r\n0\r\n\r\n"):
+            return s, data
+        worker.send_signal(signal.SIGCONT)  # it had finished: drain the reply and try again
+        if not data.endswith(b"\r\n0\r\n\r\n"):
+            _read_until_quiet(s, data, 10.0)
+        s.close()
+        _wait(lambda: _pools(url)["small"]["busy"] == 0, "the small worker free")
+    raise AssertionError("the solver process always finished before it could be stopped")
+
+
+def test_worker_killed_mid_stream_is_an_error_for_the_client(live_server):
+    server = _server_process(live_server)
+    worker = _small_worker(server)
+    try:
+        s, data = _stalled_mid_stream(live_server, worker)
+        worker.send_signal(signal.SIGKILL)
+        assert not _read_until_quiet(s, data, 30.0)  # the server ends the connection
+        s.close()
+    finally:
+        with contextlib.suppress(psutil.NoSuchProcess):
+            worker.send_signal(signal.SIGCONT)
+    assert _h11_verdict(bytes(data)).startswith(("incomplete", "error"))
+    _wait(lambda: _pools(live_server)["small"] == {"workers": 1, "busy": 0, "queued": 0},
+          "replacement worker ready")
+    assert _small_worker(server).pid != worker.pid
+    r = httpx.post(f"{live_server}/v1/plans", json=LONG, timeout=60)  # and it serves again
+    assert r.status_code == 200 and Plan.model_validate_json(r.content).status.value == "optimal"
+
+
+def test_client_leaving_mid_stream_gets_its_worker_killed(live_server):
+    server = _server_process(live_server)
+    worker = _small_worker(server)
+    try:
+        s, _ = _stalled_mid_stream(live_server, worker)
+        s.close()  # the client goes away while the worker is still writing the reply
+        _wait(lambda: not worker.is_running() or worker.status() == psutil.STATUS_ZOMBIE,
+              "the abandoned stream's solver process killed")
+    finally:
+        with contextlib.suppress(psutil.NoSuchProcess):
+            worker.send_signal(signal.SIGCONT)
+    _wait(lambda: _pools(live_server)["small"] == {"workers": 1, "busy": 0, "queued": 0},
+          "replacement worker ready")
+    assert _small_worker(server).pid != worker.pid
+
+
+def test_chunked_reply_on_the_wire_decodes_as_gzip(live_server, reference):
+    """Real HTTP: a chunked, gzip-encoded stream that httpx decodes to the in-process bytes."""
+    r = httpx.post(f"{live_server}/v1/plans", json=LONG, timeout=60,
+                   headers={"Accept": MEDIA_TYPES["npz"], "Accept-Encoding": "gzip"})
+    assert r.status_code == 200
+    assert r.headers["transfer-encoding"] == "chunked" and r.headers["content-encoding"] == "gzip"
+    got = decode_plan(r.content, "npz")
+    assert r.content == encode_plan(_with_solve_time(reference, got.solver.solve_time_s), "npz")
