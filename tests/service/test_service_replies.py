@@ -320,3 +320,50 @@ def test_chunked_reply_on_the_wire_decodes_as_gzip(live_server, reference):
     assert r.headers["transfer-encoding"] == "chunked" and r.headers["content-encoding"] == "gzip"
     got = decode_plan(r.content, "npz")
     assert r.content == encode_plan(_with_solve_time(reference, got.solver.solve_time_s), "npz")
+
+
+@pytest.fixture
+def short_limit_server():
+    """uvicorn in a thread of this process serving an app with a 3 s solver time limit."""
+    import threading
+
+    import uvicorn
+    from conftest import make_app
+
+    from service.app import shut_down
+    from tests.live_server import free_port
+
+    app = make_app(solver_time_limit_s=3.0, max_samples=8001)
+    config = uvicorn.Config(app, host="127.0.0.1", port=free_port(), log_level="warning",
+                            lifespan="off")
+    server = uvicorn.Server(config)
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    try:
+        _wait(lambda: server.started, "uvicorn started")
+        yield f"http://127.0.0.1:{config.port}", app
+    finally:
+        server.should_exit = True
+        thread.join(30)
+        shut_down(app)
+
+
+def test_time_limit_mid_stream_ends_the_connection_and_replaces_the_worker(
+        short_limit_server, caplog):
+    url, app = short_limit_server
+    pool = app.state.pools["small"]
+    [worker] = pool.workers
+    proc = psutil.Process(worker.pid)
+    caplog.set_level("INFO", logger="service")
+    try:
+        s, data = _stalled_mid_stream(url, proc)  # the limit runs out while it is stopped
+        assert not _read_until_quiet(s, data, 30.0)  # the server ends the connection
+        s.close()
+    finally:
+        with contextlib.suppress(psutil.NoSuchProcess):
+            proc.send_signal(signal.SIGCONT)
+    assert _h11_verdict(bytes(data)).startswith(("incomplete", "error"))
+    _wait(lambda: pool.stats() == {"workers": 1, "busy": 0, "queued": 0} and
+          worker not in pool.workers, "replacement worker ready")
+    assert any("time limit of 3 s reached while streaming" in r.getMessage()
+               for r in caplog.records)
