@@ -136,14 +136,23 @@ class StreamedReply(Response):
             self.sent += size
             if kind == "end":
                 return
-            kind, *rest = await self.worker.receive()
-            if kind not in ("part", "end"):
-                if kind == "internal":
-                    log.error("internal error in a streamed %s (%s: %s); solver traceback:\n%s",
-                              self.job, *rest)
-                    raise StreamAborted(f"internal error ({rest[0]})")
-                raise StreamAborted(f"the solver process answered {kind!r} mid-stream: {rest}")
-            offset, size = rest
+            kind, offset, size = self._checked(await self.worker.receive())
+            while kind == "part" and self.worker.conn.poll():  # parts already waiting: one send
+                kind, more_at, more = self._checked(await self.worker.receive())
+                if more_at != offset + size:
+                    raise StreamAborted(f"part at {more_at} after {offset} + {size} bytes")
+                size += more
+
+    def _checked(self, message: tuple) -> tuple:
+        """Return ``message`` if it is a part or the end; else log it, raise :class:`StreamAborted`."""
+        kind, *rest = message
+        if kind in ("part", "end"):
+            return message
+        if kind == "internal":
+            log.error("internal error in a streamed %s (%s: %s); solver traceback:\n%s",
+                      self.job, *rest)
+            raise StreamAborted(f"internal error ({rest[0]})")
+        raise StreamAborted(f"the solver process answered {kind!r} mid-stream: {rest}")
 
     async def _finish_worker(self, healthy: bool) -> None:
         """Release a worker that is idle; kill and replace one that may still run."""

@@ -65,7 +65,10 @@ def negotiate(accept: str | None) -> str:
         "`__meta__` JSON member; `numpy.load`) or `application/vnd.apache.arrow.stream` "
         "(one record batch, vectors as fixed-size lists, metadata under the schema key "
         "`rolling_contacts.meta`), with the same columns and dtypes; gzip on "
-        "`Accept-Encoding: gzip`."
+        "`Accept-Encoding: gzip`. A plan over 256 KB is streamed while the solver process "
+        "encodes it (`Transfer-Encoding: chunked`, no `Content-Length`); if the stream "
+        "cannot finish (the time limit, a solver process that died) the connection ends "
+        "without the final chunk, an error for the client, never a truncated plan."
     ), "content": {NPZ_MEDIA_TYPE: _BINARY, ARROW_MEDIA_TYPE: _BINARY}},
         **responses(406), **SOLVE_RESPONSES},
 )
