@@ -229,9 +229,34 @@ def _die_with_parent() -> None:
             pass
 
 
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters
+TRIM_BYTES = 32 * 1024 * 1024
+"""Freed heap memory a solver process keeps for the next request [bytes] (glibc)."""
+
+
+def _keep_freed_memory() -> None:
+    """Linux (glibc): keep up to :data:`TRIM_BYTES` of freed heap instead of unmapping it.
+
+    A plan allocates numpy temporaries of several MB per request. glibc maps
+    allocations over its mmap threshold afresh each time, and trims freed heap over
+    128 KB, so every request would fault in and zero those pages again; glibc raises
+    both thresholds itself only after the first large block is freed (one 9 MB body
+    did that for the one-piece encodings, and does it in a process that plans and
+    encodes in one go). Measured in the service: planning the paper took 3 ms more
+    CPU in a process whose encodings write in pieces, and the same once both are set.
+    """
+    try:
+        libc = ctypes.CDLL(None)
+        libc.mallopt(_M_MMAP_THRESHOLD, TRIM_BYTES // 2)
+        libc.mallopt(_M_TRIM_THRESHOLD, TRIM_BYTES)
+    except (OSError, AttributeError):  # pragma: no cover - not glibc
+        pass
+
+
 def main(conn: Connection, nice: int, memory_bytes: int) -> None:
     """Serve jobs from ``conn`` until the server closes it (or kills this process)."""
     _die_with_parent()
+    _keep_freed_memory()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the server, which stops us
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if nice:
