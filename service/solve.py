@@ -18,14 +18,13 @@ a worker is a bug: logged with the worker's traceback and answered 500
 from __future__ import annotations
 
 import asyncio
-import contextlib
 from typing import Any
 
 from fastapi import Request, Response
 
 from service.errors import ServiceError, fields_response, log
 from service.pool import Pool, QueueFull, Stopped, Worker, WorkerDied
-from service.stream import StreamedReply, disconnected
+from service.stream import StreamedReply, disconnected, stop_worker, time_limit_error
 
 
 class ClientGone(Exception):
@@ -109,26 +108,3 @@ async def run_solve(request: Request, cost_class: str, job: str, payload: Any,
     raise ServiceError(500, "internal_error",
                        f"internal error ({name}); please report this request",
                        headers={"Connection": "close"})
-
-
-def time_limit_error(limit: float) -> ServiceError:
-    """Build the 504 ``solver_time_limit`` of a request stopped at ``limit`` [s]."""
-    return ServiceError(
-        504, "solver_time_limit",
-        f"the request took longer than the solver time limit of {limit:g} s "
-        "(ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S); the work was stopped. Shorten the "
-        "trajectory or pick a faster backend",
-    )
-
-
-async def stop_worker(pool: Pool, worker: Worker) -> None:
-    """Kill the worker and wait until it has gone; the replacement starts in the background."""
-    worker.kill()
-    with contextlib.suppress(BaseException):
-        await asyncio.shield(worker.reap())
-    task = asyncio.get_running_loop().create_task(pool.replace(worker))
-    request_tasks.add(task)
-    task.add_done_callback(request_tasks.discard)
-
-
-request_tasks: set[asyncio.Task] = set()

@@ -28,7 +28,7 @@ import contextlib
 from starlette.responses import Response
 from starlette.types import Receive, Scope, Send
 
-from service.errors import error_response, log
+from service.errors import ServiceError, error_response, log
 from service.pool import Pool, Worker, WorkerDied
 
 
@@ -89,6 +89,8 @@ class StreamedReply(Response):
         except BaseException:  # the server is cancelling the request (shutdown)
             gone.cancel()
             pump.cancel()
+            with contextlib.suppress(BaseException):  # let it leave its reader on the pipe
+                await asyncio.wait({pump}, timeout=1.0)
             await self._finish_worker(healthy=False)
             raise
         gone.cancel()
@@ -117,8 +119,6 @@ class StreamedReply(Response):
                       self.job, self.sent, type(failure).__name__, failure)
         await self._finish_worker(healthy)
         if timed_out and not self.started:  # nothing sent yet: the usual 504
-            from service.solve import time_limit_error
-
             err = time_limit_error(self.limit)
             await error_response(err.status, err.code, err.message)(scope, receive, send)
         # otherwise return without the final chunk: uvicorn closes the connection
@@ -159,6 +159,27 @@ class StreamedReply(Response):
         if healthy:
             self.pool.release(self.worker)
             return
-        from service.solve import stop_worker
-
         await stop_worker(self.pool, self.worker)
+
+
+def time_limit_error(limit: float) -> ServiceError:
+    """Build the 504 ``solver_time_limit`` of a request stopped at ``limit`` [s]."""
+    return ServiceError(
+        504, "solver_time_limit",
+        f"the request took longer than the solver time limit of {limit:g} s "
+        "(ROLLING_CONTACTS_SOLVER_TIME_LIMIT_S); the work was stopped. Shorten the "
+        "trajectory or pick a faster backend",
+    )
+
+
+async def stop_worker(pool: Pool, worker: Worker) -> None:
+    """Kill the worker and wait until it has gone; the replacement starts in the background."""
+    worker.kill()
+    with contextlib.suppress(BaseException):
+        await asyncio.shield(worker.reap())
+    task = asyncio.get_running_loop().create_task(pool.replace(worker))
+    request_tasks.add(task)
+    task.add_done_callback(request_tasks.discard)
+
+
+request_tasks: set[asyncio.Task] = set()
