@@ -15,6 +15,10 @@ servers it starts on loopback ports, with bounded request counts:
   CPU seconds used and RSS of all server processes 0.5, 1 and 2 s after, threads;
 - ``failures``: the issue's list, re-run: each check prints what happened.
 
+``--pin`` (latency) gives the solver processes and the in-process baseline CPU 0 and
+the servers and clients CPU 1: on a shared machine the scheduler otherwise tends to
+put a streaming worker and the server it wakes on one CPU.
+
 ``--python-path DIR`` runs the servers from another source tree (e.g. the code before
 a change, from ``git archive``), for before/after figures; ``--before DIR`` (latency,
 cheap) runs one server from that tree next to one from this tree, timed alternately.
@@ -145,6 +149,16 @@ def _tree_cpu(proc) -> float:
     return total
 
 
+def _pin(proc: subprocess.Popen) -> None:
+    """``--pin``: the server process on CPU 1, its forkserver and solver processes on CPU 0."""
+    import psutil
+
+    server = psutil.Process(proc.pid)
+    server.cpu_affinity([1])
+    for child in server.children(recursive=True):  # later solver processes inherit it
+        child.cpu_affinity([0])
+
+
 def latency(args) -> None:
     """Items 1 and 2 of the module docstring."""
     from fastapi.encoders import jsonable_encoder
@@ -170,6 +184,8 @@ def latency(args) -> None:
                 PYTHON_PATH, kept = tree, PYTHON_PATH
                 port = _free_port()
                 procs.append(start_server(port))
+                if args.pin:
+                    _pin(procs[-1])
                 PYTHON_PATH = kept
                 servers[label] = f"http://127.0.0.1:{port}"
         clients: dict[str, Any] = {k: httpx.Client(base_url=u, timeout=60)
@@ -211,6 +227,8 @@ def latency(args) -> None:
             order = ["local", *clients]
             for k in range(args.repeat):
                 for who in order[k % len(order):] + order[:k % len(order)]:
+                    if args.pin:  # in-process on the solvers' CPU, a client on the servers'
+                        os.sched_setaffinity(0, {0} if who == "local" else {1})
                     c0 = time.process_time() + (_tree_cpu(ps[who]) if who in ps else 0.0)
                     t0 = time.perf_counter()
                     local() if who == "local" else call(clients[who])
@@ -622,6 +640,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--before", metavar="DIR",
                    help="latency: also run a server from this source tree (e.g. the code "
                         "before a change, from git archive), timed alternately with the other")
+    p.add_argument("--pin", action="store_true",
+                   help="latency: solver processes and the in-process baseline on CPU 0, "
+                        "server processes and clients on CPU 1 (a quiet two-core machine "
+                        "on a shared one, where the scheduler may put a producer and its "
+                        "consumer on one CPU)")
     p.add_argument("--batches", type=int, default=6,
                    help="cheap: batches of 50 requests per server (default 6)")
     p.add_argument("--victims", type=int, default=200,
