@@ -95,13 +95,15 @@ class StreamedReply(Response):
             raise
         gone.cancel()
         if pump.done() and not pump.cancelled() and pump.exception() is None:
-            self.pool.release(self.worker)
+            # the body is whole (the server holds the buffer's descriptor); a process that died
+            # after its last part is replaced, not handed to the next request
+            await self._finish_worker(healthy=self._alive())
             return
         pump.cancel()
         with contextlib.suppress(BaseException):
             await pump
         failure = None if pump.cancelled() else pump.exception()
-        healthy = self.ended or isinstance(failure, StreamAborted)
+        healthy = (self.ended or isinstance(failure, StreamAborted)) and self._alive()
         pid = self.worker.pid
         if timed_out:
             log.error("time limit of %g s reached while streaming a %s (%d bytes sent); "
@@ -153,6 +155,17 @@ class StreamedReply(Response):
                       self.job, *rest)
             raise StreamAborted(f"internal error ({rest[0]})")
         raise StreamAborted(f"the solver process answered {kind!r} mid-stream: {rest}")
+
+    def _alive(self) -> bool:
+        """Whether the worker still runs: no exit status, and its pipe has not ended.
+
+        After its last part a worker sends nothing until its next job, so a readable pipe
+        is its end of file (the exit status comes later, through the forkserver).
+        """
+        try:
+            return self.worker.proc.exitcode is None and not self.worker.conn.poll()
+        except (OSError, ValueError):  # closed meanwhile
+            return False
 
     async def _finish_worker(self, healthy: bool) -> None:
         """Release a worker that is idle; kill and replace one that may still run."""

@@ -312,6 +312,45 @@ def test_client_leaving_mid_stream_gets_its_worker_killed(live_server):
     assert _small_worker(server).pid != worker.pid
 
 
+def test_worker_dying_after_its_last_part_is_replaced_and_the_reply_is_whole(live_server):
+    """The client reads slowly, so the server is still sending when the worker has finished
+    and is killed: the body is whole (the server holds the buffer) and the dead process is
+    replaced, not handed to the next request."""
+    server = _server_process(live_server)
+    worker = _small_worker(server)
+    u = urlsplit(live_server)
+    s = socket.socket()
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 32 * 1024)  # a slow reader's window
+    s.connect((u.hostname, u.port))
+    body = json.dumps(PAPER_PLAN).encode()
+    s.sendall(b"POST /v1/plans HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+              b"Accept-Encoding: identity\r\nContent-Length: %d\r\n\r\n%s" % (len(body), body))
+    data = bytearray()
+    while b"\r\n\r\n" not in data:  # the headers go out with the first part
+        data += s.recv(1 << 16)
+    asleep = [0]
+
+    def idle() -> bool:  # waiting for its next job (not running or runnable) a few times over
+        asleep[0] = asleep[0] + 1 if worker.status() == psutil.STATUS_SLEEPING else 0
+        return asleep[0] >= 5
+
+    _wait(idle, "the worker done with the reply")
+    worker.send_signal(signal.SIGKILL)
+    assert not _read_until_quiet(s, data, 30.0) or data.endswith(b"\r\n0\r\n\r\n")
+    s.close()
+    assert _h11_verdict(bytes(data)) == "complete"
+    head, _, chunked = bytes(data).partition(b"\r\n\r\n")
+    assert b"transfer-encoding: chunked" in head.lower() and len(chunked) > 9_000_000
+    _wait(lambda: _pools(live_server)["small"] == {"workers": 1, "busy": 0, "queued": 0},
+          "replacement worker ready")
+    assert _small_worker(server).pid != worker.pid
+    r = httpx.post(f"{live_server}/v1/allocations", timeout=60, json={
+        "contacts": [{"point": [-0.11, 0.0], "normal": [1.0, 0.0], "friction_coefficient": 0.5},
+                     {"point": [0.11, 0.0], "normal": [-1.0, 0.0], "friction_coefficient": 0.5}],
+        "force": [0.0, 4.2183], "moment": 0.0, "critical_force": 10.0})
+    assert r.status_code == 200  # the next request finds a live worker
+
+
 def test_chunked_reply_on_the_wire_decodes_as_gzip(live_server, reference):
     """Real HTTP: a chunked, gzip-encoded stream that httpx decodes to the in-process bytes."""
     r = httpx.post(f"{live_server}/v1/plans", json=LONG, timeout=60,
