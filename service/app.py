@@ -63,9 +63,11 @@ def make_pools(settings: Settings) -> dict[str, Pool]:
     """Build the small and the large pool (not started)."""
     return {
         "small": Pool("small", settings.small_workers, settings.small_queue, nice=0,
-                      memory_bytes=settings.worker_memory_bytes),
+                      memory_bytes=settings.worker_memory_bytes,
+                      part_bytes=settings.stream_part_bytes),
         "large": Pool("large", settings.large_workers, settings.large_queue, nice=10,
-                      memory_bytes=settings.worker_memory_bytes),
+                      memory_bytes=settings.worker_memory_bytes,
+                      part_bytes=settings.stream_part_bytes),
     }
 
 

@@ -55,11 +55,12 @@ class Stopped(Exception):
 class Worker:
     """One solver process and the server's end of its pipe."""
 
-    def __init__(self, pool: str, nice: int, memory_bytes: int):
+    def __init__(self, pool: str, nice: int, memory_bytes: int, part_bytes: int = 512 * 1024):
         from service import worker_entry
 
         self.conn, child = _CTX.Pipe(duplex=True)
-        self.proc = _CTX.Process(target=worker_entry.main, args=(child, nice, memory_bytes),
+        self.proc = _CTX.Process(target=worker_entry.main,
+                                 args=(child, nice, memory_bytes, part_bytes),
                                  name=f"rolling-contacts-solver-{pool}", daemon=True)
         self.proc.start()
         child.close()
@@ -152,9 +153,10 @@ class Worker:
 class Pool:
     """``size`` workers of one cost class and a FIFO queue of at most ``queue`` requests."""
 
-    def __init__(self, name: str, size: int, queue: int, nice: int = 0, memory_bytes: int = 0):
+    def __init__(self, name: str, size: int, queue: int, nice: int = 0, memory_bytes: int = 0,
+                 part_bytes: int = 512 * 1024):
         self.name, self.size, self.queue = name, size, queue
-        self.nice, self.memory_bytes = nice, memory_bytes
+        self.nice, self.memory_bytes, self.part_bytes = nice, memory_bytes, part_bytes
         self._lock = threading.Lock()
         self._idle: list[Worker] = []
         self._waiters: collections.deque[tuple[asyncio.AbstractEventLoop, asyncio.Future]] = (
@@ -166,13 +168,14 @@ class Pool:
     # ------------------------------------------------------------------ life cycle
 
     def _new_worker(self) -> Worker:
-        w = Worker(self.name, self.nice, self.memory_bytes)
+        w = Worker(self.name, self.nice, self.memory_bytes, self.part_bytes)
         w.wait_ready()
         return w
 
     def start(self) -> list[dict[str, Any]]:
         """Start the workers (blocking: call it off the event loop); their backends."""
-        started = [Worker(self.name, self.nice, self.memory_bytes) for _ in range(self.size)]
+        started = [Worker(self.name, self.nice, self.memory_bytes, self.part_bytes)
+                   for _ in range(self.size)]
         backends = [w.wait_ready() for w in started]
         with self._lock:
             self.workers.update(started)

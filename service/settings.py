@@ -17,6 +17,7 @@
 | ``ROLLING_CONTACTS_SMALL_QUEUE`` | ``32`` | small requests waiting at most; beyond, 503 + Retry-After |
 | ``ROLLING_CONTACTS_LARGE_QUEUE`` | ``2`` | large requests waiting at most; beyond, 503 + Retry-After |
 | ``ROLLING_CONTACTS_WORKER_MEMORY_BYTES`` | ``4294967296`` (4 GiB) | address-space limit of each solver process (0: none) |
+| ``ROLLING_CONTACTS_STREAM_PART_BYTES`` | ``524288`` (512 KiB) | a large plan is sent in parts of at least this while it is encoded (chunked); 0: whole, with ``Content-Length`` |
 | ``ROLLING_CONTACTS_HEADER_TIMEOUT_S`` | ``10`` | request line and headers must arrive within this [s], else 408 |
 | ``ROLLING_CONTACTS_BODY_TIMEOUT_S`` | ``30`` | the body must arrive within this after the headers [s], else 408 |
 | ``ROLLING_CONTACTS_MAX_HEADER_BYTES`` | ``16384`` | request line + headers larger than this get 431 |
@@ -65,6 +66,9 @@ class Settings(BaseSettings):
     worker_memory_bytes: int = Field(
         default=4 * 1024**3, ge=0, description="Address-space limit of a solver process (0: none)."
     )
+    stream_part_bytes: int = Field(
+        default=512 * 1024, ge=0,
+        description="Large plans are streamed in parts of at least this [bytes]; 0: never.")
     header_timeout_s: float = Field(default=10.0, gt=0, description="Time to send the headers [s].")
     body_timeout_s: float = Field(default=30.0, gt=0, description="Time to send the body [s].")
     max_header_bytes: int = Field(default=16384, ge=1024, description="Largest request head [bytes].")

@@ -31,6 +31,10 @@ from starlette.types import Receive, Scope, Send
 from service.errors import ServiceError, error_response, log
 from service.pool import Pool, Worker, WorkerDied
 
+MAX_SEND_BYTES = 2 * 1024 * 1024
+"""Parts that wait on the pipe are sent together up to this size [bytes]. uvicorn holds one
+send at a time beyond what the socket takes, so this bounds a slow client's share of memory."""
+
 
 class StreamAborted(Exception):
     """The worker answered something other than a part after the stream had begun."""
@@ -139,7 +143,8 @@ class StreamedReply(Response):
             if kind == "end":
                 return
             kind, offset, size = self._checked(await self.worker.receive())
-            while kind == "part" and self.worker.conn.poll():  # parts already waiting: one send
+            while kind == "part" and size < MAX_SEND_BYTES and self.worker.conn.poll():
+                # parts already waiting go out in one send, up to MAX_SEND_BYTES
                 kind, more_at, more = self._checked(await self.worker.receive())
                 if more_at != offset + size:
                     raise StreamAborted(f"part at {more_at} after {offset} + {size} bytes")

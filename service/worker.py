@@ -57,7 +57,8 @@ _PR_SET_PDEATHSIG = 1
 INLINE_BYTES = 256 * 1024
 """Bodies up to this size [bytes] travel in the pipe message; larger ones in the reply buffer."""
 PART_BYTES = 512 * 1024
-"""The worker tells the server about a part of a large reply once this many bytes are final."""
+"""The worker tells the server about a part of a large reply once this many bytes are final
+(the default of ``ROLLING_CONTACTS_STREAM_PART_BYTES``; 0 there: never, whole replies)."""
 KEEP_BYTES = 64 * 1024 * 1024
 """The reply buffer may keep up to this many bytes [bytes] beyond twice the last reply."""
 _SMALL_WRITE = 64 * 1024
@@ -118,12 +119,14 @@ class ReplySink:
     Encoders write into it (``zipfile`` seeks back to rewrite a member's header, so it
     seeks); :meth:`commit` says that everything written so far is final, and once
     :data:`PART_BYTES` or more are final and not yet announced it sends ``("part",
-    offset, size)`` on ``conn``. :meth:`finish` gives the reply's last message. Writes
+    offset, size)`` on ``conn`` (``part_bytes``; 0: never). :meth:`finish` gives the
+    reply's last message. Writes
     under 64 KB are gathered and written with the next large one (one ``pwritev``).
     """
 
-    def __init__(self, fd: int, conn: Connection):
+    def __init__(self, fd: int, conn: Connection, part_bytes: int = PART_BYTES):
         self.fd, self.conn = fd, conn
+        self.part_bytes = part_bytes or 1 << 62  # 0: never a part, the whole reply at the end
         self.capacity = 0  # bytes the buffer holds (its file size)
         self.closed = False
         self.reset()
@@ -193,7 +196,7 @@ class ReplySink:
 
     def commit(self) -> None:
         """Everything written so far is final: announce it once a part's worth waits."""
-        if self.size - self.sent >= PART_BYTES:
+        if self.size - self.sent >= self.part_bytes:
             self.flush()
             self.conn.send(("part", self.sent, self.size - self.sent))
             self.sent = self.size
@@ -253,7 +256,7 @@ def _keep_freed_memory() -> None:
         pass
 
 
-def main(conn: Connection, nice: int, memory_bytes: int) -> None:
+def main(conn: Connection, nice: int, memory_bytes: int, part_bytes: int = PART_BYTES) -> None:
     """Serve jobs from ``conn`` until the server closes it (or kills this process)."""
     _die_with_parent()
     _keep_freed_memory()
@@ -268,7 +271,7 @@ def main(conn: Connection, nice: int, memory_bytes: int) -> None:
     sink = None
     if shared is not None:
         reduction.send_handle(conn, shared, os.getppid())
-        sink = ReplySink(shared, conn)
+        sink = ReplySink(shared, conn, part_bytes)
     while True:
         try:
             job, request = conn.recv()

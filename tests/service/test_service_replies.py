@@ -40,6 +40,7 @@ from planner.encoding import (
     write_npz,
 )
 from planner.models import Plan, dump_plan_json
+from service.app import shut_down
 from service.pool import read_reply
 from service.routes.examples import PAPER_PLAN
 from service.worker import INLINE_BYTES, PART_BYTES, ReplySink, reply_buffer
@@ -54,6 +55,17 @@ LONG = {"trajectory": {"kind": "sinusoid", "duration": 1.0, "rate": 1000.0}}
 @pytest.fixture(scope="module")
 def reference() -> Plan:
     return planner.plan(LONG)
+
+
+def _app(**settings):
+    """An app of the test settings (``tests/service/conftest.py``) with ``settings``, started."""
+    from service.app import create_app, warm_up
+    from service.settings import Settings
+
+    app = create_app(Settings(**{"max_samples": 1001, "max_body_bytes": 1_000_000,
+                                 "solver_time_limit_s": 60.0, **settings}))
+    warm_up(app)
+    return app
 
 
 def _with_solve_time(plan: Plan, seconds: float) -> Plan:
@@ -83,6 +95,20 @@ def test_streamed_reply_is_the_in_process_encoding_byte_for_byte(client, referen
                 assert np.array_equal(a, b), name
     # apart from the solver's own wall time, the bytes are the in-process encoding's
     assert r.content == encode_plan(_with_solve_time(reference, got.solver.solve_time_s), fmt)
+
+
+def test_streaming_off_sends_the_same_bytes_whole(reference):
+    from fastapi.testclient import TestClient
+
+    app = _app(stream_part_bytes=0)
+    try:
+        with TestClient(app) as c:
+            r = c.post("/v1/plans", json=LONG, headers={"Accept-Encoding": "identity"})
+    finally:
+        shut_down(app)
+    assert r.status_code == 200 and int(r.headers["content-length"]) == len(r.content)
+    got = decode_plan(r.content, "json")
+    assert r.content == encode_plan(_with_solve_time(reference, got.solver.solve_time_s), "json")
 
 
 def test_small_replies_keep_their_content_length(client):
@@ -367,12 +393,10 @@ def short_limit_server():
     import threading
 
     import uvicorn
-    from conftest import make_app
 
-    from service.app import shut_down
     from tests.live_server import free_port
 
-    app = make_app(solver_time_limit_s=3.0, max_samples=8001)
+    app = _app(solver_time_limit_s=3.0, max_samples=8001)
     config = uvicorn.Config(app, host="127.0.0.1", port=free_port(), log_level="warning",
                             lifespan="off")
     server = uvicorn.Server(config)
