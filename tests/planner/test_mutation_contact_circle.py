@@ -70,6 +70,11 @@ def test_branch_keeps_phi1_near_zero_and_phi2_near_pi():
     np.testing.assert_allclose(p2, [np.pi - 0.1, np.pi, np.pi + 0.1], atol=1e-12)
     q1, _ = _branch(np.array([-0.2 - 2 * np.pi]), np.array([3 * np.pi]))
     np.testing.assert_allclose(q1, [-0.2], atol=1e-12)
+    # two turns off (Newton on a general shape is not bound to (-pi, pi]): whole turns only
+    r1, r2 = _branch(np.array([4 * np.pi + 0.1, 4 * np.pi + 0.2]),
+                     np.array([5 * np.pi + 0.1, 5 * np.pi + 0.2]))
+    np.testing.assert_allclose(r1, [0.1, 0.2], atol=1e-12)
+    np.testing.assert_allclose(r2, [np.pi + 0.1, np.pi + 0.2], atol=1e-12)
 
 
 def test_singular_resultant_flags_vanishing_and_reversing_loads():

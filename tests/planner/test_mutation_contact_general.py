@@ -2,13 +2,16 @@
 
 Written against the mutants that survived `make mutate`: each check is an independent
 formulation (finite differences, the balance laws, the circle as a special case).
+Round 2 (issue 8 item 7): roots of Eqs. (31)-(33) built by hand (choose the contacts and
+the forces, compute the load they balance), so Newton's verdict is known exactly; the
+fallback's objective is scale-free; continuation along a turning thin ellipse.
 """
 
 import numpy as np
 import pytest
 
 from planner import contact_general as cg
-from planner.grasp import critical_force, resultant
+from planner.grasp import critical_force, e12, resultant
 from planner.shapes import Circle, Ellipse
 
 ELLIPSE = Ellipse(0.14, 0.08)
@@ -148,3 +151,79 @@ def test_minimax_contacts_reach_the_minimax_of_the_friction_angles(case):
     else:
         assert abs(abs(a1) - abs(a2)) < 1e-9 and best > 0.1
         assert np.isclose(np.abs(p - z0).max(), cg.MINIMAX_BOX, atol=1e-9)
+
+
+def _root(phi1, phi2, F1, F2, phi_o, critical):
+    """(f_r, m_r, f_cc) for which z = (phi1, phi2, F1, F2) solves Eqs. (31)-(33) exactly."""
+    n1, rho1, _, psi1 = cg.contact_geometry(ELLIPSE, phi1, phi_o)
+    n2, rho2, _, psi2 = cg.contact_geometry(ELLIPSE, phi2, phi_o)
+    f_r = F1[:, None] * n1 + F2[:, None] * n2  # Eq. (31)
+    m_r = F1 * ELLIPSE.h(psi1, 1) + F2 * ELLIPSE.h(psi2, 1)  # Eq. (32)
+    e = e12(rho1, rho2)
+    f_cc = np.where(critical == 1, -F2 * np.einsum("ij,ij->i", n2, e),
+                    F1 * np.einsum("ij,ij->i", n1, e))  # Eq. (33)
+    return f_r, m_r, f_cc
+
+
+def test_newton_accepts_a_root_only_with_both_contacts_pushing():
+    phi1 = np.array([0.1, 0.1, 0.05, -0.1])
+    phi2 = np.array([np.pi - 0.2, np.pi - 0.2, np.pi + 0.1, np.pi])
+    F1 = np.array([6.0, -3.0, 0.4, 5.0])  # a pulling contact 1 in sample 1; 0.4 N in sample 2
+    F2 = np.array([5.0, 5.0, 0.3, -2.0])
+    phi_o, crit = np.array([0.0, 0.2, -0.3, 0.1]), np.array([0, 0, 1, 0])
+    f_r, m_r, f_cc = _root(phi1, phi2, F1, F2, phi_o, crit)
+    z0 = np.column_stack([phi1, phi2, F1, F2])
+    r, _ = cg.residual_and_jacobian(ELLIPSE, z0, f_r, m_r, f_cc, phi_o, crit)
+    assert np.abs(r).max() < 1e-14  # roots by construction
+    z, ok = cg._newton(ELLIPSE, z0, f_r, m_r, f_cc, phi_o, crit)
+    np.testing.assert_array_equal(z, z0)  # nothing to do at a root
+    assert ok.tolist() == [True, False, True, False]
+
+
+def test_minimax_objective_is_scale_free():
+    """max(|alpha_1|, |alpha_2|) of the split at candidate contacts is unchanged when f_r,
+    m_r and f_cc^d are all scaled by 1e-3 (normal forces well below 1 N): friction angles
+    do not depend on the size of the load. (The split's cones, mu = 1e3, already keep
+    every normal force positive, so the objective's own positivity test never binds.)"""
+    o = np.linspace(-0.6, 0.6, 13)
+    P = np.stack(np.meshgrid(o, np.pi + o, indexing="ij"), axis=-1).reshape(-1, 2)
+    fr, mr, fc, po = np.array([0.8, 4.0]), 0.03, 6.0, 0.2
+    big = cg._minimax_objective(ELLIPSE, P, fr, mr, fc, po)
+    small = cg._minimax_objective(ELLIPSE, P, 1e-3 * fr, 1e-3 * mr, 1e-3 * fc, po)
+    assert np.isfinite(big).all() and big.max() > 0.1
+    np.testing.assert_allclose(small, big, rtol=1e-9)
+    f1, f2, _ = cg._split(ELLIPSE, P[:, 0], P[:, 1], np.tile(1e-3 * fr, (len(P), 1)),
+                          np.full(len(P), 1e-3 * mr), np.full(len(P), 1e-3 * fc),
+                          np.full(len(P), po))
+    assert np.abs(np.r_[f1, f2]).max() < 0.1  # the small case really is small
+
+
+def _turning(mr_val, n=9):
+    """A thin ellipse turned from 0 to 1.6 rad under a constant load (static inputs)."""
+    po = np.linspace(0.0, 1.6, n)
+    z = np.zeros(n)
+    fr = np.column_stack([z, np.full(n, 4.2)])
+    return (fr, 0 * fr, 0 * fr), (np.full(n, mr_val), z, z), (np.full(n, 10.0), z, z), (po, z, z)
+
+
+THIN = Ellipse(0.14, 0.06)
+
+
+def test_continuation_takes_the_root_next_to_the_converged_neighbour():
+    """At phi_O = 1.0 rad Newton from the circle guess misses the root; it is then continued
+    from the converged sample before it (a trajectory stays on one branch)."""
+    f_r, m_r, f_cc, phi_o = _turning(0.05)
+    from planner.contact_circle import circle_closed_form
+
+    g = circle_closed_form(f_r, f_cc)
+    z0 = np.column_stack([g.phi1, g.phi2, g.force1, g.force2])
+    _, ok, _ = cg._solve_exact(THIN, z0, f_r[0], m_r[0], f_cc[0], phi_o[0])
+    assert ok.tolist() == [True] * 5 + [False] + [True] * 3
+    plan = cg.general_shape(THIN, f_r, m_r, f_cc, phi_o, np.arange(9) * 0.01)
+    assert plan.exact.all()
+    z4 = np.array([[plan.phi1[4], plan.phi2[4], plan.force1[4], plan.force2[4]]])
+    s = slice(5, 6)
+    zc, okc, _ = cg._solve_exact(THIN, z4, f_r[0][s], m_r[0][s], f_cc[0][s], phi_o[0][s])
+    assert okc[0]
+    np.testing.assert_allclose([plan.phi1[5], plan.phi2[5], plan.force1[5], plan.force2[5]],
+                               zc[0], atol=1e-12)

@@ -1,0 +1,114 @@
+"""The problem builder (planner/force_problem.py) on small hand-made inputs.
+
+Written against the mutants of `make mutate` that survived: the shrunk cones of
+``with_friction`` (used by max_margin) against a fresh build at the new mu for every cone
+kind, the row names that a diagnosis prints, the placeholder of a degenerate sample
+(feasible at x = 0, Eqs. (15)-(16) rows of zeros), the inconsistency screen of the
+balance rows per sample (Eqs. (29)-(30)) and the errors' fields.
+"""
+
+import numpy as np
+import pytest
+
+from planner.errors import ProblemError
+from planner.force_problem import build_problem, residuals
+
+PTS3 = np.array([[[-0.1, 0.0, 0.0], [0.1, 0.02, 0.0], [0.0, -0.1, 0.03]]])
+NRM3 = -PTS3 / np.linalg.norm(PTS3, axis=-1, keepdims=True)
+
+
+def _spatial(mu, cone, facets=8):
+    return build_problem(PTS3, NRM3, mu, np.array([[0.0, 0.5, 3.0]]),
+                         np.array([[0.0, 0.01, 0.1]]), min_normal_force=0.2, cone=cone,
+                         facets=facets)
+
+
+@pytest.mark.parametrize("cone, facets", [("exact", 8), ("pyramid", 6), ("pyramid", 8)])
+def test_with_friction_is_the_problem_built_at_the_new_mu(cone, facets):
+    """Eq. (16) with mu_k replaced: only the cone rows change (max_margin's shrunk cones)."""
+    mu, new = np.array([0.5, 0.6, 0.7]), np.array([[0.2, 0.35, 0.1]])
+    shrunk = _spatial(mu, cone, facets).with_friction(new)
+    fresh = _spatial(new[0], cone, facets)
+    for name in ("A", "b", "G", "h", "C", "c"):
+        np.testing.assert_allclose(getattr(shrunk, name), getattr(fresh, name), atol=1e-15,
+                                   err_msg=name)
+    np.testing.assert_array_equal(shrunk.mu, new)
+    assert shrunk.row_labels == fresh.row_labels and shrunk.facets == fresh.facets
+
+
+def test_planar_with_friction_and_its_error():
+    pts = np.array([[[-0.1, 0.0], [0.1, 0.0]]])
+    nrm = np.array([[[1.0, 0.2], [-1.0, 0.3]]])
+    args = (np.array([[0.0, 2.0]]), np.array([[0.01]]))
+    base = build_problem(pts, nrm, np.full(2, 0.8), *args, critical_force=np.array([1.0]))
+    fresh = build_problem(pts, nrm, np.array([0.3, 0.4]), *args, critical_force=np.array([1.0]))
+    np.testing.assert_allclose(base.with_friction(np.array([[0.3, 0.4]])).G, fresh.G, atol=1e-15)
+    bare = base.subset(slice(None))
+    bare.normals = None
+    with pytest.raises(ProblemError) as exc:
+        bare.with_friction(np.array([[0.3, 0.4]]))
+    assert (exc.value.field, exc.value.message) == (
+        "objective", "the problem carries no contact geometry")
+
+
+def test_row_and_cone_labels_name_the_equations():
+    spatial = _spatial(np.full(3, 0.5), "exact")
+    assert spatial.soc_labels == [(k, "friction cone (16)") for k in range(3)]
+    assert spatial.row_labels == [(k, "unilateral (15)") for k in range(3)]
+    pyramid = _spatial(np.full(3, 0.5), "pyramid", 4)
+    assert pyramid.row_labels[:4] == [(0, f"friction facet {j} (16)") for j in range(4)]
+    pts = np.array([[[-0.1, 0.0], [0.1, 0.0]]])
+    planar = build_problem(pts, np.array([[[1.0, 0.0], [-1.0, 0.0]]]), np.full(2, 0.5),
+                           np.array([[0.0, 2.0]]), np.zeros((1, 1)),
+                           critical_force=np.array([1.0]), min_normal_force=0.1)
+    assert planar.row_labels == [
+        (0, "friction edge + (16)"), (0, "friction edge - (16)"),
+        (1, "friction edge + (16)"), (1, "friction edge - (16)"),
+        (0, "unilateral (15)"), (1, "unilateral (15)"),
+        (0, "critical force f1.e12 >= f_cc (33)"), (1, "critical force -f2.e12 >= f_cc (34)")]
+
+
+def test_builder_errors_name_their_field():
+    three = build_problem  # a critical force needs exactly two contacts
+    with pytest.raises(ProblemError) as exc:
+        three(np.zeros((1, 3, 2)) + [[[0, 0], [1, 0], [0, 1]]], np.tile([1.0, 0.0], (1, 3, 1)),
+              np.full(3, 0.5), np.array([[0.0, 1.0]]), np.zeros((1, 1)),
+              critical_force=np.array([1.0]))
+    assert (exc.value.field, exc.value.message) == (
+        "critical_force", "defined for exactly two contacts (Eq. 19)")
+    with pytest.raises(ProblemError) as exc:  # coincident contacts: e12 undefined
+        build_problem(np.array([[[0.1, 0.0], [0.1, 0.0]]]), np.array([[[1.0, 0.0], [-1.0, 0.0]]]),
+                      np.full(2, 0.5), np.array([[0.0, 1.0]]), np.zeros((1, 1)),
+                      critical_force=np.array([1.0]))
+    assert (exc.value.field, exc.value.message) == (
+        "contacts", "the two contacts coincide, so e12 is undefined")
+
+
+def test_degenerate_placeholder_is_trivially_feasible_and_leaves_the_others_alone():
+    """A 3D exact-cone pair batch with one coincident sample (Figure 5(b)): the
+    placeholder rows hold at x = 0 (zero residual), and the other sample is the problem
+    built alone."""
+    pts = np.array([[[-0.1, 0, 0], [0.1, 0, 0]], [[0.1, 0, 0], [0.1, 0, 0]]])
+    nrm = np.array([[[1.0, 0, 0], [-1.0, 0, 0]], [[-1.0, 0, 0], [-1.0, 0, 0]]])
+    args = (np.full(2, 0.5), np.array([[0, 0, 2.0]] * 2), np.zeros((2, 3)))
+    prob = build_problem(pts, nrm, *args)
+    assert prob.degenerate.tolist() == [False, True] and prob.has_soc
+    bal, viol = residuals(prob, np.zeros((2, 6)))
+    assert bal[1] == 0.0 and viol[1] == 0.0
+    assert np.all(prob.c[1] == 0.0) and np.all(prob.C[1] == 0.0) and np.all(prob.G[1] == 0.0)
+    alone = build_problem(pts[:1], nrm[:1], args[0], args[1][:1], args[2][:1])
+    for name in ("A", "b", "G", "h", "C", "c"):
+        np.testing.assert_allclose(getattr(prob, name)[0], getattr(alone, name)[0], atol=1e-14)
+
+
+def test_inconsistent_balance_is_screened_relative_to_each_samples_load():
+    """Two spatial contacts cannot make a moment about e12: a 1e-6 N m one is an
+    inconsistency next to a load of 2 N, even when another sample of the batch carries
+    2e4 N (its tolerance is its own, 1e-9 (1 + |b|))."""
+    pts = np.array([[[-0.1, 0, 0], [0.1, 0, 0]]] * 2)
+    nrm = np.array([[[1.0, 0, 0], [-1.0, 0, 0]]] * 2)
+    moment = np.array([[1e-6, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    prob = build_problem(pts, nrm, np.full(2, 0.5), np.array([[0, 0, 2.0], [0, 0, 2e4]]), moment,
+                         cone="pyramid")
+    assert prob.infeasible_equalities[0] == pytest.approx(1e-6, rel=1e-6)
+    assert prob.infeasible_equalities[1] == 0.0
