@@ -7,9 +7,12 @@ NAME`` prints the whole diff). A survivor whose change touches string literals o
 marked ``[string]``: a message, a label or an option name, never a formula (each still
 needs a look: a misspelt option name can change what a solver does).
 
-``python -m bench.mutation_report [ROOT] [--before OTHER_ROOT]``: with ``--before``, the
-per-module table has a column for the other run (e.g. a copy of ``mutants/`` from before
-new tests were added), side by side.
+``python -m bench.mutation_report [ROOT] [--before OTHER_ROOT] [--sample [MODULE=]K ...]``:
+with ``--before``, the per-module table has a column for the other run (e.g. a copy of
+``mutants/`` from before new tests were added), side by side. ``--sample K`` (or
+``--sample planner.reach=3`` for one module) counts only the mutants whose name hashes
+(CRC-32) to 0 modulo K: the fixed sample a time-boxed run was given as mutant names
+(``mutmut run NAME ...``), so that the mutants outside it do not count as unchecked.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import ast
 import difflib
 import json
 import re
+import zlib
 from collections import Counter, defaultdict
 from pathlib import Path
 
@@ -61,8 +65,15 @@ def _change(funcs: dict[str, str], key: str) -> tuple[str, bool]:
     return " | ".join(d.strip() for d in diff)[:240], label
 
 
-def collect(root: str) -> tuple[dict[str, Counter[str]], dict[tuple[str, str], Counter[str]],
-                                list[tuple[str, str, bool]]]:
+def _in_sample(key: str, mod: str, sample: dict[str, int]) -> bool:
+    """Whether a mutant is in the module's CRC-32 sample (``sample``: module or "" -> K)."""
+    every = sample.get(mod, sample.get("", 1))
+    return zlib.crc32(key.encode()) % every == 0
+
+
+def collect(root: str, sample: dict[str, int] | None = None
+            ) -> tuple[dict[str, Counter[str]], dict[tuple[str, str], Counter[str]],
+                       list[tuple[str, str, bool]]]:
     """Counts per module and per function, and the survivors (name, change, label-only)."""
     by_module: dict[str, Counter[str]] = defaultdict(Counter)
     by_function: dict[tuple[str, str], Counter[str]] = defaultdict(Counter)
@@ -70,8 +81,10 @@ def collect(root: str) -> tuple[dict[str, Counter[str]], dict[tuple[str, str], C
     for meta in sorted(Path(root).rglob("*.py.meta")):
         funcs: dict[str, str] | None = None
         for key, code in json.loads(meta.read_text())["exit_code_by_key"].items():
-            status = status_by_exit_code[code]
             mod, func = _split(key)
+            if sample and not _in_sample(key, mod, sample):
+                continue
+            status = status_by_exit_code[code]
             by_module[mod][status] += 1
             by_function[(mod, func)][status] += 1
             if status == "survived":
@@ -91,9 +104,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("root", nargs="?", default="mutants")
     parser.add_argument("--before", help="another run's mutants/ directory, shown side by side")
+    parser.add_argument("--sample", action="append", default=[], metavar="[MODULE=]K",
+                        help="count only the CRC-32 sample 1/K (of one module, or of all)")
     args = parser.parse_args(argv)
-    by_module, by_function, survivors = collect(args.root)
-    before = collect(args.before)[0] if args.before else None
+    sample = {}
+    for item in args.sample:
+        mod, _, k = item.rpartition("=")
+        sample[mod] = int(k)
+    by_module, by_function, survivors = collect(args.root, sample)
+    before = collect(args.before, sample)[0] if args.before else None
 
     head = f"{'module':34s} " + (f"{'before':18s} " if before else "") + "killed/judged  rate"
     print(head + "   (other: no tests, timeouts, unchecked)")

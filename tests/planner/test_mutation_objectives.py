@@ -220,7 +220,8 @@ def test_objective_errors_name_their_field():
         setattr(bare, missing, None)
         with pytest.raises(ProblemError) as exc:
             objectives.friction_margins(bare, np.zeros((1, 4)))
-        assert exc.value.field == "objective"
+        assert (exc.value.field, exc.value.message) == (
+            "objective", "the problem carries no contact geometry")
 
 
 def test_max_margin_of_palms_facing_each_other_sits_at_the_bound():
