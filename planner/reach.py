@@ -112,9 +112,11 @@ def disc_clearance(theta, arm, centre, radius):
 def link_clearance(shape: SupportShape, theta, arm, pose):
     """Smallest gap between links 1-2 of an arm and the object (N,) [m]; negative: overlap.
 
-    A disc in closed form; another convex shape through ``BOUNDARY_POINTS`` boundary
-    points (an overlap is detected by the support function at the segment point
-    nearest the centre).
+    A disc in closed form. Another convex shape through ``BOUNDARY_POINTS`` boundary
+    directions: the gap is the distance of the nearest boundary sample to the link; an
+    overlap is minus the depth, inside the shape, of the link's point nearest the
+    centre, min over psi of h(psi) - p.u(psi) (the distance of an inner point p to the
+    boundary of a convex shape with support function h), as a disc's is r - |p|.
     """
     centre, po = pose[:, :2], pose[:, 2]
     if isinstance(shape, Circle):
@@ -133,8 +135,8 @@ def link_clearance(shape: SupportShape, theta, arm, pose):
         _, s = _segment_distance(centre, pts[j], pts[j + 1])
         near = pts[j] + s[:, None] * (pts[j + 1] - pts[j]) - centre
         body = _rot(near, -po)  # in the body frame
-        inside = np.all(body @ np.stack([np.cos(psi), np.sin(psi)]) < hs, axis=1)
-        out = np.minimum(out, np.where(inside, -gap, gap))
+        depth = (hs - body @ np.stack([np.cos(psi), np.sin(psi)])).min(axis=1)
+        out = np.minimum(out, np.where(depth > 0, -depth, gap))
     return out
 
 

@@ -202,8 +202,8 @@ def test_segment_distance_and_disc_clearance_by_hand():
 
 def test_ellipse_link_clearance_against_a_dense_boundary():
     """A turned ellipse clear of link 2: the gap to 4096 boundary points. Then link 2
-    crossing it: negative, the sign of an overlap (its size is only the distance of the
-    nearest of the 256 boundary samples to the link, not a depth)."""
+    crossing it: minus the depth of the link's point nearest the centre (its distance to
+    4096 boundary points), as for a disc; an ellipse of equal axes gives the disc's."""
     arm = arms.robot1().as_dict()
     theta = np.array([[1.0, 1.0], [-1.2, -1.2], [0.3, 0.3]])
     pts = arms.joint_points(theta, arm)
@@ -218,8 +218,18 @@ def test_ellipse_link_clearance_against_a_dense_boundary():
     gap = min(_seg_dist(bnd, _pt(pts, j, 0), _pt(pts, j + 1, 0))[0].min() for j in range(2))
     assert got[0] == pytest.approx(gap, abs=2e-5)  # 256 points: sagitta 8e-6 m
     assert got[0] > 0.01
-    spacing = 2 * np.pi * ELLIPSE.a / reach.BOUNDARY_POINTS
-    assert -spacing < got[1] < 0.0
+    a2, a3 = _pt(pts, 1, 0), _pt(pts, 2, 0)  # link 2 crosses; the centre is nearest to it
+    s = np.clip((centre[1] - a2) @ (a3 - a2) / ((a3 - a2) @ (a3 - a2)), 0.0, 1.0)
+    near = a2 + s * (a3 - a2)
+    bnd = centre[1] + _rot(ELLIPSE.boundary(psi), np.full(len(psi), po[1]))
+    depth = np.linalg.norm(bnd - near, axis=1).min()
+    assert depth > 0.03  # a deep overlap, not the spacing of the boundary samples
+    assert got[1] == pytest.approx(-depth, abs=5e-5)
+    disc = reach.link_clearance(Circle(0.06), theta, arm, np.column_stack([centre, po]))
+    round_ellipse = reach.link_clearance(Ellipse(0.06, 0.06), theta, arm,
+                                         np.column_stack([centre, po]))
+    np.testing.assert_allclose(round_ellipse, disc, atol=5e-6)
+    assert disc[1] < -0.02
 
 
 def _motions(n, **bad):
