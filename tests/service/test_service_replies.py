@@ -293,7 +293,7 @@ def _stalled_mid_stream(url: str, worker: psutil.Process) -> tuple[socket.socket
         worker.send_signal(signal.SIGSTOP)
         head = bytes(data).split(b"\r\n\r\n", 1)[0].lower()
         assert head.startswith(b"http/1.1 200") and b"transfer-encoding: chunked" in head
-        if _read_until_quiet(s, data, 1.0) and not data.endswith(b"\r\n0\r\n\r\n"):
+        if _read_until_quiet(s, data, 0.5) and not data.endswith(b"\r\n0\r\n\r\n"):
             return s, data
         worker.send_signal(signal.SIGCONT)  # it had finished: drain the reply and try again
         if not data.endswith(b"\r\n0\r\n\r\n"):
@@ -346,7 +346,8 @@ def test_worker_dying_after_its_last_part_is_replaced_and_the_reply_is_whole(liv
     worker = _small_worker(server)
     u = urlsplit(live_server)
     s = socket.socket()
-    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 32 * 1024)  # a slow reader's window
+    # a reader that waits: 256 KB of window, so most of the 9.3 MB stays with the server
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 256 * 1024)
     s.connect((u.hostname, u.port))
     body = json.dumps(PAPER_PLAN).encode()
     s.sendall(b"POST /v1/plans HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
@@ -362,7 +363,11 @@ def test_worker_dying_after_its_last_part_is_replaced_and_the_reply_is_whole(liv
 
     _wait(idle, "the worker done with the reply")
     worker.send_signal(signal.SIGKILL)
-    assert not _read_until_quiet(s, data, 30.0) or data.endswith(b"\r\n0\r\n\r\n")
+    s.settimeout(30.0)
+    while not data.endswith(b"\r\n0\r\n\r\n"):  # to the last chunk (kept alive after it)
+        chunk = s.recv(1 << 20)
+        assert chunk, "the server ended the connection before the last chunk"
+        data += chunk
     s.close()
     assert _h11_verdict(bytes(data)) == "complete"
     head, _, chunked = bytes(data).partition(b"\r\n\r\n")
@@ -389,14 +394,14 @@ def test_chunked_reply_on_the_wire_decodes_as_gzip(live_server, reference):
 
 @pytest.fixture
 def short_limit_server():
-    """uvicorn in a thread of this process serving an app with a 3 s solver time limit."""
+    """uvicorn in a thread of this process serving an app with a 2 s solver time limit."""
     import threading
 
     import uvicorn
 
     from tests.live_server import free_port
 
-    app = _app(solver_time_limit_s=3.0, max_samples=8001)
+    app = _app(solver_time_limit_s=2.0, max_samples=8001)
     config = uvicorn.Config(app, host="127.0.0.1", port=free_port(), log_level="warning",
                             lifespan="off")
     server = uvicorn.Server(config)
@@ -428,5 +433,5 @@ def test_time_limit_mid_stream_ends_the_connection_and_replaces_the_worker(
     assert _h11_verdict(bytes(data)).startswith(("incomplete", "error"))
     _wait(lambda: pool.stats() == {"workers": 1, "busy": 0, "queued": 0} and
           worker not in pool.workers, "replacement worker ready")
-    assert any("time limit of 3 s reached while streaming" in r.getMessage()
+    assert any("time limit of 2 s reached while streaming" in r.getMessage()
                for r in caplog.records)
