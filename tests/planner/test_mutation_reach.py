@@ -279,3 +279,22 @@ def test_arm_checks_pick_the_first_violation_in_order():
                         "beyond the reachable annulus")
     status, first = reach.arm_checks([_motions(n), _motions(n)], RobotsModel(), t)
     assert first is None and status.tolist() == [""] * n
+
+
+@pytest.mark.parametrize("psi0", [0.3, 2.0, 4.5])  # the boundary's every sector is sampled
+def test_ellipse_link_clearance_is_the_gap_to_its_support_point(psi0):
+    """Link 2 parallel to the supporting line of the ellipse at body angle psi0, 5 mm out:
+    the clearance is 5 mm (the support point h(psi0) u(psi0) is the nearest boundary point)."""
+    arm = arms.robot1().as_dict()
+    theta = np.array([[1.0], [-1.2], [0.3]])
+    pts = arms.joint_points(theta, arm)
+    a2, a3 = _pt(pts, 1, 0), _pt(pts, 2, 0)
+    t = (a3 - a2) / np.linalg.norm(a3 - a2)
+    u = np.array([-t[1], t[0]])  # the link's normal, towards the side away from link 1
+    if (_pt(pts, 0, 0) - a2) @ u > 0:
+        u = -u
+    po = np.arctan2(u[1], u[0]) - psi0  # so that u is the body direction psi0
+    h = float(ELLIPSE.h(np.array([psi0]))[0])
+    centre = 0.5 * (a2 + a3) - u * (h + 0.005)  # the link's middle 5 mm beyond the support point
+    got = reach.link_clearance(ELLIPSE, theta, arm, np.array([[*centre, po]]))
+    assert got[0] == pytest.approx(0.005, abs=2e-5)
