@@ -303,17 +303,23 @@ def _stalled_mid_stream(url: str, worker: psutil.Process) -> tuple[socket.socket
     raise AssertionError("the solver process always finished before it could be stopped")
 
 
-def test_worker_killed_mid_stream_is_an_error_for_the_client(live_server):
-    server = _server_process(live_server)
-    worker = _small_worker(server)
+@contextlib.contextmanager
+def _stalled(url: str, worker: psutil.Process):
+    """:func:`_stalled_mid_stream`, the worker resumed (SIGCONT) however the test ends."""
     try:
-        s, data = _stalled_mid_stream(live_server, worker)
-        worker.send_signal(signal.SIGKILL)
-        assert not _read_until_quiet(s, data, 30.0)  # the server ends the connection
-        s.close()
+        yield _stalled_mid_stream(url, worker)
     finally:
         with contextlib.suppress(psutil.NoSuchProcess):
             worker.send_signal(signal.SIGCONT)
+
+
+def test_worker_killed_mid_stream_is_an_error_for_the_client(live_server):
+    server = _server_process(live_server)
+    worker = _small_worker(server)
+    with _stalled(live_server, worker) as (s, data):
+        worker.send_signal(signal.SIGKILL)
+        assert not _read_until_quiet(s, data, 30.0)  # the server ends the connection
+        s.close()
     assert _h11_verdict(bytes(data)).startswith(("incomplete", "error"))
     _wait(lambda: _pools(live_server)["small"] == {"workers": 1, "busy": 0, "queued": 0},
           "replacement worker ready")
@@ -325,14 +331,10 @@ def test_worker_killed_mid_stream_is_an_error_for_the_client(live_server):
 def test_client_leaving_mid_stream_gets_its_worker_killed(live_server):
     server = _server_process(live_server)
     worker = _small_worker(server)
-    try:
-        s, _ = _stalled_mid_stream(live_server, worker)
+    with _stalled(live_server, worker) as (s, _):
         s.close()  # the client goes away while the worker is still writing the reply
         _wait(lambda: not worker.is_running() or worker.status() == psutil.STATUS_ZOMBIE,
               "the abandoned stream's solver process killed")
-    finally:
-        with contextlib.suppress(psutil.NoSuchProcess):
-            worker.send_signal(signal.SIGCONT)
     _wait(lambda: _pools(live_server)["small"] == {"workers": 1, "busy": 0, "queued": 0},
           "replacement worker ready")
     assert _small_worker(server).pid != worker.pid
@@ -423,13 +425,9 @@ def test_time_limit_mid_stream_ends_the_connection_and_replaces_the_worker(
     [worker] = pool.workers
     proc = psutil.Process(worker.pid)
     caplog.set_level("INFO", logger="service")
-    try:
-        s, data = _stalled_mid_stream(url, proc)  # the limit runs out while it is stopped
+    with _stalled(url, proc) as (s, data):  # the limit runs out while it is stopped
         assert not _read_until_quiet(s, data, 30.0)  # the server ends the connection
         s.close()
-    finally:
-        with contextlib.suppress(psutil.NoSuchProcess):
-            proc.send_signal(signal.SIGCONT)
     assert _h11_verdict(bytes(data)).startswith(("incomplete", "error"))
     _wait(lambda: pool.stats() == {"workers": 1, "busy": 0, "queued": 0} and
           worker not in pool.workers, "replacement worker ready")
