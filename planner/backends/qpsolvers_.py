@@ -160,9 +160,13 @@ SETTINGS: dict[str, SolverSettings] = {
     # 1200). qpsolvers' functional call cannot set it, so ProxQP is driven through
     # proxsuite's own ``proxqp.dense.QP`` settings (see QpsolversBackend._one); 1e-6 removes
     # every false verdict of the sweep at no measurable cost (1e-8 is 7x slower).
+    # max_iter 1000, not proxsuite's 10000: on 1000 allocations of bench_agreement's sweep
+    # (seeds 1, 2) ProxQP took at most 120 iterations, while a degenerate 15-contact one
+    # (loads of 9e6 N, coordinates from 1e-300 to 1e3 m) ran to the limit, 5.8 s at 10000
+    # and 0.3 s at 1000, both ending in max_iterations.
     "proxqp": SolverSettings(tolerance=("eps_abs",),
                              fixed={"eps_rel": 0.0, "eps_primal_inf": 1e-6},
-                             max_iterations=("max_iter", 10000)),
+                             max_iterations=("max_iter", 1000)),
     "piqp": SolverSettings(tolerance=("eps_abs", "eps_rel"), max_iterations=("max_iter", 250)),
     # HiGHS options (its documentation's option list): a time limit [s] and a QP iteration
     # limit are always passed, so no solve can hang (its QP solver cycled for 958000

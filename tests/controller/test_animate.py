@@ -170,7 +170,8 @@ def short_run(tmp_path_factory):
     from controller.simulate import preset, run, write_outputs
 
     out = tmp_path_factory.mktemp("run")
-    write_outputs(run(replace(preset("paper"), duration=0.3), progress=False), out)
+    write_outputs(run(replace(preset("paper"), duration=0.3), progress=False), out,
+                  figures=False)  # the figures are tests/controller/test_figures.py's
     return out
 
 
@@ -239,12 +240,12 @@ def test_simulate_writes_an_animation_of_the_paper_scenario(tmp_path, capsys):
     """`simulate` animates the paper scenario by default (here a short GIF), not others."""
     out = tmp_path / "paper"
     assert cli(["simulate", "--duration", "0.3", "--animation", "run.gif", "--animation-fps",
-                "10", "--no-progress", "-o", str(out)]) == 0
+                "10", "--no-figures", "--no-progress", "-o", str(out)]) == 0
     assert "animation run.gif" in capsys.readouterr().out
     assert Image.open(out / "run.gif").n_frames == 4  # t = 0, 0.1, 0.2, 0.3 s
     f = tmp_path / "mine.json"
     f.write_text(json.dumps({"base": "paper", "duration": 0.02}))
-    assert cli(["simulate", "--scenario", str(f), "--no-progress", "-o",
+    assert cli(["simulate", "--scenario", str(f), "--no-figures", "--no-progress", "-o",
                 str(tmp_path / "mine")]) == 0
     assert not list((tmp_path / "mine").glob("animation*"))
     assert cli(["simulate", "--duration", "0.02", "--animation", "run.avi", "-o",

@@ -38,7 +38,7 @@ def test_ellipse_simulated_over_http_matches_in_process(server, tmp_path, capsys
     f.write_text(json.dumps(_scenario()))
     out = tmp_path / "out"
     code = main(["simulate", "--scenario", str(f), "--service", server, "--no-progress",
-                 "-o", str(out)])  # in this process; the server is the real one
+                 "--no-figures", "-o", str(out)])  # in this process; the server is the real one
     captured = capsys.readouterr()
     assert code == 0, captured.out + captured.err
     metrics = json.loads((out / "metrics.json").read_text())

@@ -179,7 +179,7 @@ def test_run_one_on_mujoco_with_table1_sensing_and_a_refused_softness(tmp_path):
 def test_cli_runs_a_sweep_and_resumes(tmp_path, capsys):
     f = tmp_path / "spec.json"
     f.write_text(json.dumps({"base": "paper", "set": {"duration": 0.01}, "seeds": [3],
-                             "output": str(tmp_path / "out")}))
+                             "plot": [], "output": str(tmp_path / "out")}))
     assert main(["sweep", str(f), "--workers", "1", "--no-progress"]) == 0
     assert "1 runs (1 run now, 0 reused), 0 failed" in capsys.readouterr().out
     row = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()[0]

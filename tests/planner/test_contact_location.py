@@ -46,7 +46,9 @@ def _eq31_to_34(plan, shape):
 
 @pytest.mark.parametrize("axes", [(0.12, 0.10), (0.14, 0.08), (0.10, 0.13)])
 def test_eq31_34_ellipse_solution_to_1e9(paper_request, axes):
-    plan = planner.plan(_ellipse_request(paper_request, *axes))
+    # one period (4 s) at 250 Hz: the residuals are per sample, and Newton continues from
+    # neighbours 4x farther apart than at the paper's 1 kHz
+    plan = planner.plan(_ellipse_request(paper_request, *axes, rate=250.0))
     assert set(plan.sample_status.tolist()) == {"ok"}
     r31, r32, r33, margin34 = _eq31_to_34(plan, Ellipse(*axes))
     assert r31 <= 1e-9 and r32 <= 1e-9 and r33 <= 1e-9
@@ -62,9 +64,9 @@ def test_eq31_34_ellipse_solution_to_1e9(paper_request, axes):
 
 
 def test_ellipse_with_equal_axes_equals_the_circle_closed_form(paper_request):
-    circle = planner.plan(_ellipse_request(paper_request, 0.11, 0.11) | {
+    circle = planner.plan(_ellipse_request(paper_request, 0.11, 0.11, rate=250.0) | {
         "object": paper_request["object"]})
-    ellipse = planner.plan(_ellipse_request(paper_request, 0.11, 0.11))
+    ellipse = planner.plan(_ellipse_request(paper_request, 0.11, 0.11, rate=250.0))
     for name in ("phi1", "phi2", "phi1_dot", "phi2_ddot", "f1", "f2", "contact1"):
         np.testing.assert_allclose(ellipse.array(name), circle.array(name), atol=1e-9)
 

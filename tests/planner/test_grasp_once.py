@@ -7,6 +7,7 @@ searched (docstrings and figure captions may quote a formula).
 
 from __future__ import annotations
 
+import functools
 import io
 import re
 import tokenize
@@ -43,12 +44,13 @@ def _code_only(text: str) -> str:
     return "\n".join(lines)
 
 
-def _sources():
-    for pkg in ("planner", "controller"):
-        for f in sorted((ROOT / pkg).rglob("*.py")):
-            rel = f.relative_to(ROOT).as_posix()
-            if rel not in NOT_YET:
-                yield rel, _code_only(f.read_text())
+@functools.cache
+def _sources() -> tuple[tuple[str, str], ...]:
+    """(path, code without strings and comments) of every module, tokenized once."""
+    return tuple((f.relative_to(ROOT).as_posix(), _code_only(f.read_text()))
+                 for pkg in ("planner", "controller")
+                 for f in sorted((ROOT / pkg).rglob("*.py"))
+                 if f.relative_to(ROOT).as_posix() not in NOT_YET)
 
 
 @pytest.mark.parametrize("name", list(FORMULAS))

@@ -26,6 +26,7 @@ import schemathesis
 from hypothesis import HealthCheck, settings
 from schemathesis.checks import CHECKS, load_all_checks
 from schemathesis.config import SchemathesisConfig
+from schemathesis.python import asgi
 from tests_service_helpers import (
     CONTRACT_EXAMPLES,
     CONTRACT_FULL,
@@ -43,9 +44,11 @@ ALL_CHECKS = CHECKS.get_all()
 APP = make_contract_app(start=False)  # the schema is read now; pools start at the first case
 INSTALLED: list[str] = []
 STATUSES: dict[str, Counter] = defaultdict(Counter)
+CLIENT: list[asgi.ASGIClient] = []
 
 
-def _config(seed: int, coverage: bool) -> SchemathesisConfig:
+def _config(seed: int, coverage: bool, others: bool = True) -> SchemathesisConfig:
+    """Seed, example count and phases: ``others`` are the examples and fuzzing phases."""
     return SchemathesisConfig.from_str(f"""
 seed = {seed}
 
@@ -54,6 +57,12 @@ max-examples = {CONTRACT_EXAMPLES}
 
 [phases.coverage]
 enabled = {str(coverage).lower()}
+
+[phases.examples]
+enabled = {str(others).lower()}
+
+[phases.fuzzing]
+enabled = {str(others).lower()}
 
 [checks.positive_data_acceptance]
 expected-statuses = ["2xx", "413", "422"]
@@ -67,6 +76,20 @@ def _ready() -> None:
     """
     warm_up(APP)
     INSTALLED[:] = APP.state.backend_names
+
+
+def _client() -> asgi.ASGIClient:
+    """One schemathesis ASGI client (a ``requests`` session) for every case of the module.
+
+    Without it, schemathesis builds a client per call; and ``trust_env = False`` skips
+    requests' proxy look-up in the environment, which cost more than the app's own
+    validation of a rejected body (the calls never leave this process).
+    """
+    if not CLIENT:
+        client = asgi.get_client(APP)
+        client.trust_env = False
+        CLIENT.append(client.__enter__())
+    return CLIENT[0]
 
 
 def _installed(name):
@@ -90,8 +113,10 @@ def _installed_backends(context, body):
     return body
 
 
-def _make_test(seed: int, installed: bool, coverage: bool, method: str | None = None):
-    schema = schemathesis.openapi.from_asgi("/openapi.json", APP, config=_config(seed, coverage))
+def _schema(seed: int, installed: bool, coverage: bool, method: str | None = None,
+            others: bool = True):
+    schema = schemathesis.openapi.from_asgi("/openapi.json", APP,
+                                            config=_config(seed, coverage, others))
     if method is not None:
         schema = schema.include(method=method)
     if installed:
@@ -100,16 +125,53 @@ def _make_test(seed: int, installed: bool, coverage: bool, method: str | None = 
         # valid length: a negative case that put a number or a long string there stays so) onto an installed one.
         schema = schema.include(method="POST")
         schema.hook("map_body")(_installed_backends)
-    label = (f"seed {seed}{' installed backends' if installed else ''}"
-             f"{' coverage' if coverage else ''}: ")
+    return schema
 
-    @schema.parametrize()
+
+def _label(seed: int, installed: bool, coverage: bool) -> str:
+    return (f"seed {seed}{' installed backends' if installed else ''}"
+            f"{' coverage' if coverage else ''}: ")
+
+
+def _check(label: str):
     @settings(max_examples=CONTRACT_EXAMPLES, deadline=None,
               suppress_health_check=list(HealthCheck))
     def test(case):
         _ready()
-        response = case.call_and_validate(checks=ALL_CHECKS)
+        response = case.call_and_validate(checks=ALL_CHECKS, session=_client())
         STATUSES[label + case.operation.label][response.status_code] += 1
+
+    return test
+
+
+def _make_test(seed: int, installed: bool, coverage: bool):
+    """One pytest test per operation, its cases built when pytest collects it."""
+    return _schema(seed, installed, coverage).parametrize()(
+        _check(_label(seed, installed, coverage)))
+
+
+def _make_coverage_test(seed: int, installed: bool, method: str | None = None):
+    """The coverage phase, per operation, with its cases built when the test *runs*.
+
+    Building them (every boundary and negative variant of every field) costs seconds,
+    and every xdist worker collects every test: built at collection, as
+    ``schema.parametrize()`` does, that cost is paid by each worker, not just by the
+    one that runs the test. The cases, checks and hooks are the same: the test is
+    built by schemathesis's own pytest builder, the one ``parametrize()`` calls.
+    """
+    from schemathesis.generation.feedback import FeedbackSources
+    from schemathesis.pytest._test_builder import build_operation_test
+    from schemathesis.python._constants.orchestrator import make_constants_value_source
+
+    schema = _schema(seed, installed, coverage=True, method=method, others=False)
+    operations = {op.label: op for op in (r.ok() for r in schema.get_all_operations())}
+    check = _check(_label(seed, installed, True))
+
+    @pytest.mark.parametrize("operation", sorted(operations))
+    def test(operation):
+        feedback = FeedbackSources(constants_value_source=make_constants_value_source(schema))
+        build_operation_test(config=schema.config, operation=operations[operation],
+                             test_func=check, given_kwargs={}, feedback=feedback)()
 
     return test
 
@@ -123,10 +185,12 @@ for _seed in CONTRACT_SEEDS:
     globals()[f"test_contract_seed{_seed}"] = _make_test(_seed, installed=False,
                                                          coverage=CONTRACT_FULL)
     globals()[f"test_contract_installed_backends_seed{_seed}"] = _make_test(
-        _seed, installed=True, coverage=CONTRACT_FULL or _seed == CONTRACT_SEEDS[0])
+        _seed, installed=True, coverage=CONTRACT_FULL)
 if not CONTRACT_FULL:
-    test_contract_coverage_of_get_operations = _make_test(
-        CONTRACT_SEEDS[0], installed=False, coverage=True, method="GET")
+    test_contract_coverage_of_post_operations_installed_backends = _make_coverage_test(
+        CONTRACT_SEEDS[0], installed=True)
+    test_contract_coverage_of_get_operations = _make_coverage_test(
+        CONTRACT_SEEDS[0], installed=False, method="GET")
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -134,4 +198,6 @@ def _report():
     yield
     for label, counts in sorted(STATUSES.items()):
         print(f"\n{label}: {sum(counts.values())} calls, statuses {dict(sorted(counts.items()))}")
+    if CLIENT:
+        CLIENT.pop().__exit__(None, None, None)
     shut_down(APP)

@@ -148,7 +148,8 @@ def test_body_over_limit_is_413(client):
     r = client.post("/v1/plans", json=big)
     _error(r, 413, "body_too_large")
     # also when streamed without a Content-Length
-    chunks = (json.dumps(big)[i:i + 65536].encode() for i in range(0, 2_000_000, 65536))
+    raw = json.dumps(big).encode()
+    chunks = (raw[i:i + 65536] for i in range(0, len(raw), 65536))
     r = client.post("/v1/plans", content=chunks, headers={"content-type": "application/json"})
     _error(r, 413, "body_too_large")
 
