@@ -6,7 +6,9 @@ runs: when it answers, the worker goes back to the pool; at the time limit,
 or when the client goes away, the worker is killed (``SIGKILL``), reaped, and
 a fresh one is forked in its place before the slot is given out again. The
 slot is therefore held until the work has really ended, and the memory and CPU
-of an abandoned solve go back to the system at once.
+of an abandoned solve go back to the system at once. An idle worker that died
+(killed from outside, as by the OOM killer) is found when it is next taken, and
+replaced in the same way instead of being handed to the request.
 
 Each pool has a bounded FIFO queue of waiting requests; when it is full the
 request is refused at once (:class:`QueueFull`, answered 503 with
@@ -142,6 +144,17 @@ class Worker:
         except OSError as exc:  # closed by a shutdown meanwhile
             raise WorkerDied(f"reply buffer of solver process {self.pid}: {exc}") from None
 
+    def alive(self) -> bool:
+        """Whether a worker between jobs still runs: no exit status, and its pipe open.
+
+        Between jobs a worker sends nothing, so a readable pipe is its end of file (the
+        exit status, which comes through the forkserver, may come later).
+        """
+        try:
+            return self.proc.exitcode is None and not self.conn.poll()
+        except (OSError, ValueError):  # closed meanwhile
+            return False
+
     def kill(self) -> None:
         """SIGKILL the process (idempotent)."""
         if self.proc.exitcode is None:
@@ -186,6 +199,7 @@ class Pool:
         self.workers: set[Worker] = set()
         self.busy = 0
         self.stopped = False
+        self._replacing: set[asyncio.Task] = set()  # replacements of workers found dead
 
     # ------------------------------------------------------------------ life cycle
 
@@ -226,18 +240,37 @@ class Pool:
     # ------------------------------------------------------------------ slots
 
     async def acquire(self) -> Worker:
-        """Take an idle worker, waiting in FIFO order; :class:`QueueFull` if the queue is full."""
+        """Take an idle worker, waiting in FIFO order; :class:`QueueFull` if the queue is full.
+
+        An idle worker that has died is not handed out: its slot stays taken, it is
+        replaced in the background (:meth:`replace`), and the request waits for a worker.
+        """
         loop = asyncio.get_running_loop()
+        dead: list[Worker] = []
+        found: Worker | None = None
         with self._lock:
             if self.stopped:
                 raise Stopped()
-            if self._idle and not self._waiters:
+            while found is None and self._idle and not self._waiters:
+                worker = self._idle.pop()
                 self.busy += 1
-                return self._idle.pop()
-            if len(self._waiters) >= self.queue:
-                raise QueueFull()
-            fut: asyncio.Future = loop.create_future()
-            self._waiters.append((loop, fut))
+                if worker.alive():
+                    found = worker
+                else:
+                    dead.append(worker)
+            if found is None:
+                if len(self._waiters) >= self.queue and not dead:
+                    raise QueueFull()
+                fut: asyncio.Future = loop.create_future()
+                self._waiters.append((loop, fut))
+        for worker in dead:
+            log.warning("%s solver process %d died while idle (exit code %s); replacing it",
+                        self.name, worker.pid, worker.proc.exitcode)
+            task = loop.create_task(self.replace(worker))
+            self._replacing.add(task)
+            task.add_done_callback(self._replacing.discard)
+        if found is not None:
+            return found
         try:
             return await fut
         except BaseException:

@@ -162,15 +162,11 @@ class StreamedReply(Response):
         raise StreamAborted(f"the solver process answered {kind!r} mid-stream: {rest}")
 
     def _alive(self) -> bool:
-        """Whether the worker still runs: no exit status, and its pipe has not ended.
+        """Whether the worker still runs (:meth:`service.pool.Worker.alive`).
 
-        After its last part a worker sends nothing until its next job, so a readable pipe
-        is its end of file (the exit status comes later, through the forkserver).
+        After its last part a worker sends nothing until its next job.
         """
-        try:
-            return self.worker.proc.exitcode is None and not self.worker.conn.poll()
-        except (OSError, ValueError):  # closed meanwhile
-            return False
+        return self.worker.alive()
 
     async def _finish_worker(self, healthy: bool) -> None:
         """Release a worker that is idle; kill and replace one that may still run."""

@@ -150,7 +150,8 @@ def _make_test(seed: int, installed: bool, coverage: bool):
         _check(_label(seed, installed, coverage)))
 
 
-def _make_coverage_test(seed: int, installed: bool, method: str | None = None):
+def _make_coverage_test(seed: int, installed: bool, method: str | None = None,
+                        exclude_path: str | None = None):
     """The coverage phase, per operation, with its cases built when the test *runs*.
 
     Building them (every boundary and negative variant of every field) costs seconds,
@@ -164,6 +165,8 @@ def _make_coverage_test(seed: int, installed: bool, method: str | None = None):
     from schemathesis.python._constants.orchestrator import make_constants_value_source
 
     schema = _schema(seed, installed, coverage=True, method=method, others=False)
+    if exclude_path is not None:
+        schema = schema.exclude(path=exclude_path)
     operations = {op.label: op for op in (r.ok() for r in schema.get_all_operations())}
     check = _check(_label(seed, installed, True))
 
@@ -178,9 +181,13 @@ def _make_coverage_test(seed: int, installed: bool, method: str | None = None):
 
 # The coverage phase (every boundary and negative variant of every field, ~1000 calls per
 # operation whatever the example count, the same variants for any seed) runs for every
-# seed and both variants in `make contract`. In the suite it runs once per operation, on
-# the first seed: the POST operations in the installed-backends variant (whose variants
-# reach the solvers), the GET ones in a test of their own.
+# seed, both variants and every operation in `make contract`. In the suite it runs once
+# per operation, on the first seed: POST /v1/plans and /v1/allocations in the
+# installed-backends variant (whose variants reach the solvers), the GET operations in a
+# test of their own. POST /v1/comparisons is left to `make contract`: its ~2600 variants
+# (a third of the suite's contract CPU) are mostly those of the plan and allocation bodies
+# it nests, which the two operations above meet field by field through the same models;
+# its own fields (backends, reference, plan-or-allocation) are fuzzed on every seed here.
 for _seed in CONTRACT_SEEDS:
     globals()[f"test_contract_seed{_seed}"] = _make_test(_seed, installed=False,
                                                          coverage=CONTRACT_FULL)
@@ -188,7 +195,7 @@ for _seed in CONTRACT_SEEDS:
         _seed, installed=True, coverage=CONTRACT_FULL)
 if not CONTRACT_FULL:
     test_contract_coverage_of_post_operations_installed_backends = _make_coverage_test(
-        CONTRACT_SEEDS[0], installed=True)
+        CONTRACT_SEEDS[0], installed=True, exclude_path="/v1/comparisons")
     test_contract_coverage_of_get_operations = _make_coverage_test(
         CONTRACT_SEEDS[0], installed=False, method="GET")
 

@@ -42,7 +42,7 @@ from planner.encoding import (
 from planner.models import Plan, dump_plan_json
 from service.app import shut_down
 from service.pool import read_reply
-from service.routes.examples import PAPER_PLAN
+from service.routes.examples import HOLD, PAPER_PLAN
 from service.worker import INLINE_BYTES, PART_BYTES, ReplySink, reply_buffer
 from tests.conftest import LIVE_SERVER_GROUP
 
@@ -374,14 +374,24 @@ def test_worker_dying_after_its_last_part_is_replaced_and_the_reply_is_whole(liv
     assert _h11_verdict(bytes(data)) == "complete"
     head, _, chunked = bytes(data).partition(b"\r\n\r\n")
     assert b"transfer-encoding: chunked" in head.lower() and len(chunked) > 9_000_000
-    _wait(lambda: _pools(live_server)["small"] == {"workers": 1, "busy": 0, "queued": 0},
-          "replacement worker ready")
+    # the next request finds a live worker: replaced when the stream ended, or, if the
+    # server had sent the whole body into its buffers before the kill, when next taken
+    assert httpx.post(f"{live_server}/v1/allocations", timeout=60, json=HOLD).status_code == 200
     assert _small_worker(server).pid != worker.pid
-    r = httpx.post(f"{live_server}/v1/allocations", timeout=60, json={
-        "contacts": [{"point": [-0.11, 0.0], "normal": [1.0, 0.0], "friction_coefficient": 0.5},
-                     {"point": [0.11, 0.0], "normal": [-1.0, 0.0], "friction_coefficient": 0.5}],
-        "force": [0.0, 4.2183], "moment": 0.0, "critical_force": 10.0})
-    assert r.status_code == 200  # the next request finds a live worker
+
+
+def test_idle_worker_killed_from_outside_is_replaced_not_handed_to_the_next_request(live_server):
+    """As by the OOM killer: the next request is answered by a fresh process, not a 500."""
+    server = _server_process(live_server)
+    worker = _small_worker(server)
+    worker.send_signal(signal.SIGKILL)
+    _wait(lambda: not worker.is_running() or worker.status() == psutil.STATUS_ZOMBIE,
+          "the idle solver process gone")
+    r = httpx.post(f"{live_server}/v1/allocations", timeout=60, json=HOLD)
+    assert r.status_code == 200, r.text
+    assert _small_worker(server).pid != worker.pid
+    _wait(lambda: _pools(live_server)["small"] == {"workers": 1, "busy": 0, "queued": 0},
+          "one idle worker again")
 
 
 def test_chunked_reply_on_the_wire_decodes_as_gzip(live_server, reference):
