@@ -4,9 +4,9 @@ Work that really stops (504 and abandoned requests kill the solver process; the
 server's threads, memory and CPU go back to idle), the bounded queue (503 with
 Retry-After) with separate capacity for small requests, the connection layer
 (header and body timeouts, header size limit, 500 with ``Connection: close``),
-request ids in responses and logs, offline docs in headless chromium, and a
-graceful SIGTERM with exit status 0. No assertion here is about wall-clock
-time: waits are bounded loops on observable state.
+request ids in responses and logs, and a graceful SIGTERM with exit status 0.
+No assertion here is about wall-clock time: waits are bounded loops on observable
+state.
 """
 
 from __future__ import annotations
@@ -23,7 +23,6 @@ from tests_service_helpers import serve
 
 from service.errors import ErrorResponse
 from service.routes.examples import HOLD, PAPER_PLAN
-from tests.browser import Chromium
 
 pytestmark = pytest.mark.xdist_group("service-server")  # one server per module
 
@@ -246,28 +245,6 @@ def test_request_id_on_every_response_and_in_the_log(server):
     _wait(lambda: "[issue9-test-42]" in log.read_text(), "request id in the log")
     line = next(x for x in log.read_text().splitlines() if "[issue9-test-42]" in x)
     assert "GET /v2/nothing 404" in line
-
-
-def test_docs_render_offline_in_headless_chromium(server, tmp_path):
-    """Swagger UI and ReDoc come from the server itself (CSP forbids any other origin)."""
-    url, _, _ = server
-    page = httpx.get(f"{url}/docs", timeout=10).text
-    assert "cdn" not in page and "https://" not in page
-    browser = Chromium()  # no network but loopback: a CDN asset would not load
-    try:
-        browser.watch()
-        # the operations were rendered from /openapi.json
-        browser.open(f"{url}/docs", "document.querySelectorAll('.opblock').length > 0")
-        dom = browser.dom()
-        assert "swagger-ui" in dom and ("createPlan" in dom or "/v1/plans" in dom), dom[-2000:]
-        png = browser.screenshot(tmp_path / "docs.png")
-        assert png.stat().st_size > 20_000  # a rendered page, not a blank one
-        browser.open(f"{url}/redoc", "document.body.innerText.includes('Allocate contact forces')")
-        assert browser.console_errors() == []
-        assert all(u.startswith((url, "data:", "blob:", "about:"))
-                   for u in browser.requested_urls()), browser.requested_urls()
-    finally:
-        browser.close()
 
 
 @pytest.mark.last_in_module  # it stops the module's server

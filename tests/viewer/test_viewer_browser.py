@@ -4,7 +4,8 @@ The page loads with no network but loopback, plans the paper's scenario with a P
 its own, plays it, draws the ball where Eq. (35) puts it (x_O = 0 at t = 0, 0.4 m at
 t = 2 s), changes its canvas between two slider positions, draws the arms with the same
 inverse kinematics as controller/animate.py, and logs no console error. A screenshot is
-written to out/viewer.png.
+written to out/viewer.png. The same browser then renders the server's own /docs and
+/redoc offline (last, as it leaves /viewer).
 """
 
 from __future__ import annotations
@@ -12,14 +13,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import httpx
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
 
 import planner
 from controller.animate import BALL_COLOUR, scene_from_plan
 from controller.arms import System
-from service.app import create_app
 from tests.browser import Chromium
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -163,9 +163,8 @@ def test_viewer_opens_plan_and_request_files(page, tmp_path):
     assert [e for e in page.console_errors() if "422" not in e] == []
 
 
-def test_viewer_is_in_the_openapi_as_html():
-    app = create_app()
-    with TestClient(app) as client:
+def test_viewer_is_in_the_openapi_as_html(server):
+    with httpx.Client(base_url=server, timeout=10) as client:
         spec = client.get("/openapi.json").json()
         op = spec["paths"]["/viewer"]["get"]
         assert op["operationId"] == "getViewer"
@@ -180,3 +179,23 @@ def test_viewer_is_in_the_openapi_as_html():
         r = client.get("/viewer/secret.txt")
         assert r.status_code == 404 and r.json()["error"]["code"] == "not_found"
         assert not any(p.startswith("/viewer/") for p in spec["paths"])
+
+
+@pytest.mark.last_in_module  # it takes the module's browser away from /viewer
+def test_docs_render_offline_in_headless_chromium(page, server, tmp_path):
+    """Swagger UI and ReDoc come from the server itself (CSP forbids any other origin).
+
+    The browser has no network but loopback: a CDN asset would not load.
+    """
+    docs = httpx.get(f"{server}/docs", timeout=10).text
+    assert "cdn" not in docs and "https://" not in docs
+    # the operations were rendered from /openapi.json
+    page.open(f"{server}/docs", "document.querySelectorAll('.opblock').length > 0")
+    dom = page.dom()
+    assert "swagger-ui" in dom and ("createPlan" in dom or "/v1/plans" in dom), dom[-2000:]
+    png = page.screenshot(tmp_path / "docs.png")
+    assert png.stat().st_size > 20_000  # a rendered page, not a blank one
+    page.open(f"{server}/redoc", "document.body.innerText.includes('Allocate contact forces')")
+    assert [e for e in page.console_errors() if "422" not in e] == []
+    assert all(u.startswith((server, "data:", "blob:", "about:"))
+               for u in page.requested_urls()), page.requested_urls()
