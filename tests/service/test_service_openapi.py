@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 
 from service.app import create_app
@@ -17,6 +18,12 @@ OPERATION_IDS = {
     ("get", "/readyz"): "getReadiness",
     ("get", "/viewer"): "getViewer",  # service/routes/viewer.py (issue 12)
 }
+
+
+@functools.cache
+def _spec() -> dict:
+    """The schema of an app with the documented default settings, generated once."""
+    return create_app(default_settings()).openapi()
 
 
 def test_committed_spec_equals_served():
@@ -48,7 +55,7 @@ def test_spec_states_the_servers_limits():
 
 
 def test_allocation_is_one_of_2d_or_3d_and_comparison_one_of_plan_or_allocation():
-    s = create_app(default_settings()).openapi()["components"]["schemas"]
+    s = _spec()["components"]["schemas"]
     two, three = s["AllocationRequest"]["oneOf"]
     assert two["properties"]["force"]["maxItems"] == 2
     assert three["properties"]["force"]["minItems"] == 3
@@ -62,13 +69,13 @@ def test_allocation_is_one_of_2d_or_3d_and_comparison_one_of_plan_or_allocation(
 
 
 def test_stable_operation_ids():
-    spec = create_app().openapi()
+    spec = _spec()
     found = {(m, p): op["operationId"] for p, ops in spec["paths"].items() for m, op in ops.items()}
     assert found == OPERATION_IDS
 
 
 def test_every_status_code_and_the_error_shape_are_declared():
-    spec = create_app().openapi()
+    spec = _spec()
     for (method, path) in OPERATION_IDS:
         responses = spec["paths"][path][method]["responses"]
         assert "500" in responses
@@ -89,7 +96,7 @@ def _leaf_properties(schemas):
 
 def test_request_number_fields_document_their_unit():
     """Every numeric field of the request models has a description; physical ones say [unit]."""
-    schemas = create_app().openapi()["components"]["schemas"]
+    schemas = _spec()["components"]["schemas"]
     requests = ("PlanRequest", "AllocationRequest", "Contact", "ObjectModel", "CircleShape",
                 "EllipseShape", "SinusoidTrajectory", "SampledTrajectory", "BackendOptions")
     missing = [f"{n}.{p}" for n, p, sub in _leaf_properties({k: schemas[k] for k in requests})
