@@ -61,7 +61,11 @@ Gravity = Annotated[list[Accel], Field(min_length=2, max_length=2)]
 
 
 def _column(width: int | None, dtype=float):
-    """A per-sample column held as a numpy array, validated from and serialised to JSON lists."""
+    """Make the type of a per-sample column: a numpy array, read from and written as JSON lists.
+
+    ``width`` is the row length (2 or 3 for vectors; None for one number per sample);
+    ``dtype`` is float (finite values only) or bool.
+    """
 
     def validate(value):
         arr = np.asarray(value, dtype=dtype)
@@ -182,7 +186,8 @@ class SinusoidTrajectory(_Model):
         return self
 
     def sample_count(self) -> int:
-        return int(round(self.duration * self.rate)) + 1
+        """Return the number of samples, round(duration x rate) + 1, both ends included."""
+        return round(self.duration * self.rate) + 1
 
 
 class SampledTrajectory(_Model):
@@ -228,6 +233,7 @@ class SampledTrajectory(_Model):
         return self
 
     def sample_count(self) -> int:
+        """Return the number of samples, len(t)."""
         return len(self.t)
 
 
@@ -452,7 +458,7 @@ MAX_BACKEND_NAME = 100  # characters
 
 
 def _allocation_variants(schema: dict[str, Any]) -> None:
-    """The JSON Schema of an allocation: ``oneOf`` a planar (2D) and a spatial (3D) request.
+    """Write the JSON Schema of an allocation: ``oneOf`` a planar (2D) and a spatial (3D) request.
 
     In 2D every point, normal, ``force`` and ``reference_point`` has 2 components and
     ``moment`` is a number; in 3D they have 3 and ``moment`` is a list of 3 (required,
@@ -708,14 +714,14 @@ class Plan(_Model):
     solver: SolverInfo = Field(..., description="What the backend did.")
 
     def feasible(self) -> np.ndarray:
-        """Samples whose forces were found and that the arms can realise (bool, N)."""
+        """Return which samples have their forces found and the arms can realise (bool, N)."""
         bad = {SampleStatus.infeasible.value, SampleStatus.solver_failed.value,
                SampleStatus.unreachable.value, SampleStatus.collision.value,
                SampleStatus.joint_limit.value, SampleStatus.torque_limit.value}
         return ~np.isin(np.asarray(self.sample_status), list(bad))
 
     def array(self, name: str) -> np.ndarray:
-        """A column as a numpy array (N, or N x 2 / N x 3)."""
+        """Return a column as a float numpy array (N, or N x 2 / N x 3)."""
         return np.asarray(getattr(self, name), dtype=float)
 
 
@@ -824,7 +830,7 @@ def dump_plan_json(plan: Plan) -> bytes:
 
 
 def plan_json_fields(plan: Plan) -> dict[str, Any]:
-    """The plan's fields as orjson writes them: numeric columns as numpy, the rest as JSON values.
+    """Collect the plan's fields as orjson writes them: numeric columns as numpy, the rest as JSON.
 
     One document for :func:`dump_plan_json` and for the piecewise writer that streams
     the same bytes (:func:`planner.encoding.write_json`).
