@@ -49,13 +49,16 @@ def plan(request, *, backend: str | None = None) -> Plan:
 
     Parameters
     ----------
-    request: a :class:`~planner.models.PlanRequest` or the equivalent dict (the JSON document).
-    backend: overrides ``request.backend``.
+    request : PlanRequest or dict
+        A :class:`~planner.models.PlanRequest` or the equivalent dict (the JSON document).
+    backend : str, optional
+        Overrides ``request.backend``.
 
     Returns
     -------
-    :class:`~planner.models.Plan`. Infeasible samples carry zero forces, their
-    ``sample_status`` says why, and ``diagnosis`` explains the first of them.
+    Plan
+        Infeasible samples carry zero forces, their ``sample_status`` says why, and
+        ``diagnosis`` explains the first of them.
     """
     req: PlanRequest = as_request(PlanRequest, request)
     be = get_backend(backend or req.backend)
@@ -83,7 +86,7 @@ def _plain(options: BackendOptions) -> bool:
 
 
 def circle_allocation(ctx: PlanContext, tol: float, version: str) -> ForceSolution | None:
-    """The closed-form allocation read off the circle's contact plan, or None if it does not apply.
+    """Read the closed-form allocation off a circle's contact plan (None where it does not apply).
 
     On a circle whose contact plan is exact everywhere (Figure 6: equal load sharing,
     e_12 perpendicular to f_r, m_r = 0), the contacts are antipodal and e_12 is
@@ -167,7 +170,20 @@ class PlanContext:
 
 
 def prepare(req: PlanRequest) -> PlanContext:
-    """Steps 1-3: resultant, contact locations, and the allocation problem at the contacts."""
+    """Run steps 1-3: resultant, contact locations, and the allocation problem at the contacts.
+
+    Parameters
+    ----------
+    req : PlanRequest
+        A validated plan request.
+
+    Returns
+    -------
+    PlanContext
+        The pose samples and their derivatives, the resultant f_r [N] and m_r [N m] of
+        Eqs. (29)-(30), f_cc^d [N], the contact plan of Eqs. (31)-(34), and the contact
+        points [m] and inward normals [-]; the allocation problem is built on first use.
+    """
     shape = shape_from_model(req.object.shape)
     mass, inertia = req.object.mass, req.object.inertia_value()
 

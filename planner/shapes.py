@@ -33,10 +33,29 @@ class SupportShape:
     """Base class: subclasses give h(psi) and derivatives (orders 0-3) [m]."""
 
     def h(self, psi: np.ndarray, order: int = 0) -> np.ndarray:  # pragma: no cover - abstract
+        """Evaluate the support function h(psi), or its derivative of order ``order``.
+
+        Parameters
+        ----------
+        psi : numpy.ndarray
+            Outward normal angle in the body frame [rad].
+        order : int
+            Which derivative d^order h / d psi^order to return, 0 to 3.
+
+        Returns
+        -------
+        numpy.ndarray
+            The derivative at each ``psi``, same shape [m] (the k-th in m/rad^k).
+        """
         raise NotImplementedError
 
     @property
     def mean_radius(self) -> float:
+        """Mean of h over psi [m]: the radius of the circle with the boundary's perimeter.
+
+        By Cauchy's formula the perimeter is the integral of h over a turn (the h'' of
+        ds = (h + h'') dpsi integrates to zero); 256 samples of the periodic h.
+        """
         psi = np.linspace(0.0, 2 * np.pi, 256, endpoint=False)
         return float(np.mean(self.h(psi)))
 
@@ -48,7 +67,7 @@ class SupportShape:
         return np.stack([h * c - dh * s, h * s + dh * c], axis=-1)
 
     def rolling_terms(self, chi, xp=np):
-        """h, h' at psi = pi + chi and the integral of h from pi to pi + chi, over ``xp``.
+        """Return h, h' at psi = pi + chi and the integral of h from pi to pi + chi, over ``xp``.
 
         ``chi = phi_i - phi_O`` [rad] is the palm angle relative to the body, so
         ``psi = chi + pi`` is the body-frame outward normal angle at palm i's contact
@@ -61,7 +80,7 @@ class SupportShape:
         raise NotImplementedError  # pragma: no cover - abstract
 
     def boundary_dpsi(self, psi: np.ndarray) -> np.ndarray:
-        """d b / d psi = (h + h'') e_perp, shape (..., 2) [m/rad]."""
+        """Return the tangent d b / d psi = (h + h'') e_perp, shape (..., 2) [m/rad]."""
         psi = np.asarray(psi, dtype=float)
         rho = self.h(psi) + self.h(psi, 2)
         return np.stack([-rho * np.sin(psi), rho * np.cos(psi)], axis=-1)
@@ -74,6 +93,7 @@ class Circle(SupportShape):
     radius: float
 
     def h(self, psi, order=0):
+        """Evaluate h = R (``order`` 0) or its derivatives, all zero, at ``psi`` [rad] -> [m]."""
         psi = np.asarray(psi, dtype=float)
         return np.full_like(psi, self.radius) if order == 0 else np.zeros_like(psi)
 
@@ -90,6 +110,12 @@ class Ellipse(SupportShape):
     b: float
 
     def h(self, psi, order=0):
+        """Evaluate h or its derivative of order 1-3 at ``psi`` [rad], in closed form [m].
+
+        With u = h^2 = p + q cos 2 psi, p = (a^2 + b^2) / 2, q = (a^2 - b^2) / 2, the
+        derivatives follow from u = h^2: 2 h h' = u', 2 h h'' = u'' - 2 h'^2 and
+        2 h h^(3) = u^(3) - 6 h' h''. Raises ValueError for an order above 3.
+        """
         psi = np.asarray(psi, dtype=float)
         c2 = np.cos(2 * psi)
         s2 = np.sin(2 * psi)
@@ -147,6 +173,18 @@ class Ellipse(SupportShape):
 
 
 def shape_from_model(model: CircleShape | EllipseShape) -> SupportShape:
+    """Build the support-function shape of a request's object boundary.
+
+    Parameters
+    ----------
+    model : CircleShape or EllipseShape
+        The ``object.shape`` of a request (radius, or semi-axes along body x and y [m]).
+
+    Returns
+    -------
+    SupportShape
+        :class:`Circle` or :class:`Ellipse` with the same dimensions [m].
+    """
     if isinstance(model, CircleShape):
         return Circle(model.radius)
     a, b = model.semi_axes

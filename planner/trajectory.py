@@ -68,17 +68,66 @@ def sinusoid(traj: SinusoidTrajectory) -> Samples:
 
 
 def sampled(traj: SampledTrajectory) -> Samples:
+    """Differentiate explicit pose samples through their quintic interpolant.
+
+    Parameters
+    ----------
+    traj : SampledTrajectory
+        Times t [s] and x_O [m], y_O [m], phi_O [rad] at each, with the interpolant's
+        ``end_condition``.
+
+    Returns
+    -------
+    Samples
+        ``d[k]`` (N, 3), the k-th time derivative of the pose at the sample times,
+        k = 0..4 [m/s^k, rad/s^k].
+    """
     t = np.asarray(traj.t, dtype=float)
     pose = np.column_stack([traj.x, traj.y, traj.phi]).astype(float)
     return Samples(t, spline_derivatives(t, pose, traj.end_condition, ORDERS))
 
 
 def pose_samples(traj) -> Samples:
+    """Sample the desired object pose and its derivatives 0-4, for either trajectory kind.
+
+    Parameters
+    ----------
+    traj : SinusoidTrajectory or SampledTrajectory
+        Eq. (35) (:func:`sinusoid`) or explicit samples (:func:`sampled`).
+
+    Returns
+    -------
+    Samples
+        Sample times t [s] and ``d[k]`` (N, 3), the k-th derivative of (x_O, y_O, phi_O)
+        [m/s^k, rad/s^k].
+    """
     return sinusoid(traj) if isinstance(traj, SinusoidTrajectory) else sampled(traj)
 
 
 def per_sample(value, t: np.ndarray, width: int | None, end_condition: str, orders: int = 3):
-    """A constant or per-sample input as derivatives 0..orders-1, each (N,) or (N, width)."""
+    """Expand a constant or per-sample input into its derivatives 0..orders-1 at ``t``.
+
+    Parameters
+    ----------
+    value : float or array_like
+        One value (a number, or ``width`` components) held constant, or one per sample,
+        (N,) or (N, width); in the input's unit (f_cc^d [N], wrench [N, N, N m]).
+    t : numpy.ndarray
+        Sample times (N,) [s].
+    width : int or None
+        Components per sample, or None for a scalar input.
+    end_condition : str
+        End condition of the quintic interpolant of per-sample values (as for
+        :class:`~planner.models.SampledTrajectory`).
+    orders : int
+        How many derivatives to return, the value itself included.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Derivatives 0..orders-1, each (N,) or (N, width) [unit / s^k]; a constant's
+        derivatives are zero.
+    """
     arr = np.asarray(value, dtype=float)
     n = len(t)
     shape = (n,) if width is None else (n, width)
