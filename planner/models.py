@@ -14,7 +14,7 @@ n_i = (cos phi_i, sin phi_i).
 from __future__ import annotations
 
 from enum import Enum
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 from pydantic import (
@@ -29,6 +29,9 @@ from pydantic import (
 
 from planner.status import STATUS_DTYPE, SampleStatus, Status
 
+if TYPE_CHECKING:
+    from planner.arms import ArmParams
+
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
@@ -40,35 +43,34 @@ Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
 # forces within 1e7 N, times between 1 us and 1e6 s.
 
 
-def _range(lo: float | None = None, hi: float | None = None, *, gt: float | None = None):
-    return Annotated[float, Field(ge=lo, le=hi, gt=gt, allow_inf_nan=False)]
+def _range(lo: float | None = None, hi: float | None = None, *, gt: float | None = None) -> Any:
+    """Bound a finite float to [lo, hi] (and above ``gt``): ``Annotated[float, _range(...)]``."""
+    return Field(ge=lo, le=hi, gt=gt, allow_inf_nan=False)
 
 
-Length = _range(-1e3, 1e3)
-Angle = _range(-1e3, 1e3)
-Mass = _range(hi=1e6, gt=0.0)
-InertiaValue = _range(hi=1e6, gt=0.0)
-ForceMagnitude = _range(hi=1e7, gt=0.0)
-ForceComponent = _range(-1e7, 1e7)
-Moment = _range(-1e6, 1e6)
-Accel = _range(-1e3, 1e3)
-Friction = _range(hi=1e2, gt=0.0)
+Length = Annotated[float, _range(-1e3, 1e3)]
+Angle = Annotated[float, _range(-1e3, 1e3)]
+Mass = Annotated[float, _range(hi=1e6, gt=0.0)]
+InertiaValue = Annotated[float, _range(hi=1e6, gt=0.0)]
+ForceMagnitude = Annotated[float, _range(hi=1e7, gt=0.0)]
+ForceComponent = Annotated[float, _range(-1e7, 1e7)]
+Moment = Annotated[float, _range(-1e6, 1e6)]
+Accel = Annotated[float, _range(-1e3, 1e3)]
+Friction = Annotated[float, _range(hi=1e2, gt=0.0)]
 LengthVec = Annotated[list[Length], Field(min_length=2, max_length=3)]
 ForceVec = Annotated[list[ForceComponent], Field(min_length=2, max_length=3)]
-Wrench = Annotated[list[_range(-1e7, 1e7)], Field(min_length=3, max_length=3)]
+Wrench = Annotated[list[Annotated[float, _range(-1e7, 1e7)]], Field(min_length=3, max_length=3)]
 Gravity = Annotated[list[Accel], Field(min_length=2, max_length=2)]
 
 
+# A per-sample column is a numpy array in Python, read from and written as JSON lists.
+# ``width`` is the row length (2 or 3 for vectors; None for one number per sample);
+# ``dtype`` is float (finite values only) or bool.
+def _column_check(width: int | None, dtype: type = float) -> BeforeValidator:
+    """Check a column's shape (and finiteness, for floats) as it is read into a numpy array."""
 
-def _column(width: int | None, dtype=float):
-    """Make the type of a per-sample column: a numpy array, read from and written as JSON lists.
-
-    ``width`` is the row length (2 or 3 for vectors; None for one number per sample);
-    ``dtype`` is float (finite values only) or bool.
-    """
-
-    def validate(value):
-        arr = np.asarray(value, dtype=dtype)
+    def validate(value: Any) -> np.ndarray:
+        arr: np.ndarray = np.asarray(value, dtype=dtype)
         if width is None and arr.ndim != 1:
             raise ValueError("must be a list of numbers")
         if width is not None and (arr.ndim != 2 or arr.shape[1] != width):
@@ -77,21 +79,23 @@ def _column(width: int | None, dtype=float):
             raise ValueError("must be finite")
         return arr
 
-    item = {"type": "boolean"} if dtype is bool else {"type": "number"}
+    return BeforeValidator(validate)
+
+
+def _column_schema(width: int | None, dtype: type = float) -> WithJsonSchema:
+    """Describe a column in JSON Schema: an array of numbers (or booleans, or rows of them)."""
+    item: dict[str, Any] = {"type": "boolean"} if dtype is bool else {"type": "number"}
     if width is not None:
         item = {"type": "array", "items": item, "minItems": width, "maxItems": width}
-    return Annotated[
-        np.ndarray,
-        BeforeValidator(validate),
-        PlainSerializer(lambda a: a.tolist(), return_type=list),
-        WithJsonSchema({"type": "array", "items": item}),
-    ]
+    return WithJsonSchema({"type": "array", "items": item})
 
 
-Column = _column(None)
-Column2 = _column(2)
-Column3 = _column(3)
-BoolColumn = _column(None, bool)
+_AS_LISTS = PlainSerializer(lambda a: a.tolist(), return_type=list)
+
+Column = Annotated[np.ndarray, _column_check(None), _AS_LISTS, _column_schema(None)]
+Column2 = Annotated[np.ndarray, _column_check(2), _AS_LISTS, _column_schema(2)]
+Column3 = Annotated[np.ndarray, _column_check(3), _AS_LISTS, _column_schema(3)]
+BoolColumn = Annotated[np.ndarray, _column_check(None, bool), _AS_LISTS, _column_schema(None, bool)]
 
 DEFAULT_RADIUS = 0.11
 DEFAULT_MASS = 0.43
@@ -172,9 +176,12 @@ class SinusoidTrajectory(_Model):
     y: Length = Field(0.3, description="Constant y_O [m].")
     phi: Angle = Field(0.0, description="Constant object orientation phi_O [rad].")
     amplitude: Length = Field(0.2, description="Amplitude A of Eq. (35) [m]; the travel is 2A.")
-    period: _range(1e-3, 1e6) = Field(4.0, description="Period T_m [s], 1e-3 to 1e6.")
-    duration: _range(hi=1e6, gt=0.0) = Field(8.0, description="Duration of the plan [s].")
-    rate: _range(hi=1e6, gt=0.0) = Field(1000.0, description="Sample rate [Hz], up to 1e6.")
+    period: Annotated[float, _range(1e-3, 1e6)] = Field(
+        4.0, description="Period T_m [s], 1e-3 to 1e6.")
+    duration: Annotated[float, _range(hi=1e6, gt=0.0)] = Field(
+        8.0, description="Duration of the plan [s].")
+    rate: Annotated[float, _range(hi=1e6, gt=0.0)] = Field(
+        1000.0, description="Sample rate [Hz], up to 1e6.")
 
     @model_validator(mode="after")
     def _count(self) -> SinusoidTrajectory:
@@ -203,7 +210,7 @@ class SampledTrajectory(_Model):
     """
 
     kind: Literal["samples"] = "samples"
-    t: list[_range(-1e6, 1e6)] = Field(
+    t: list[Annotated[float, _range(-1e6, 1e6)]] = Field(
         ..., description="Sample times, strictly increasing, at least 1 us apart [s]."
     )
     x: list[Length] = Field(..., description="x_O at each sample [m].")
@@ -246,12 +253,12 @@ Trajectory = Annotated[SinusoidTrajectory | SampledTrajectory, Field(discriminat
 class BackendOptions(_Model):
     """Options passed to the solver backend. Unset fields take the backend's defaults."""
 
-    tolerance: _range(1e-14, 1e-2) | None = Field(
+    tolerance: Annotated[float, _range(1e-14, 1e-2)] | None = Field(
         None,
         description="Absolute and relative tolerance for iterative solvers [-], 1e-14 to "
         "1e-2; default 1e-9.",
     )
-    time_limit_s: _range(hi=1e5, gt=0.0) | None = Field(
+    time_limit_s: Annotated[float, _range(hi=1e5, gt=0.0)] | None = Field(
         None, description="Time limit per solve [s]."
     )
     max_iterations: Annotated[int, Field(gt=0, le=10_000_000)] | None = Field(
@@ -269,9 +276,11 @@ class BackendOptions(_Model):
 
 # --------------------------------------------------------------------------- arms
 
-_LinkVec = tuple[_range(hi=1e3, gt=0.0), _range(hi=1e3, gt=0.0), _range(hi=1e3, gt=0.0)]
-_NonNegVec = tuple[_range(0.0, 1e6), _range(0.0, 1e6), _range(0.0, 1e6)]
-_JointRange = tuple[_range(-1e3, 1e3), _range(-1e3, 1e3)]
+_LinkValue = Annotated[float, _range(hi=1e3, gt=0.0)]
+_NonNegValue = Annotated[float, _range(0.0, 1e6)]
+_LinkVec = tuple[_LinkValue, _LinkValue, _LinkValue]
+_NonNegVec = tuple[_NonNegValue, _NonNegValue, _NonNegValue]
+_JointRange = tuple[Angle, Angle]
 
 
 def _arm_defaults(k: int) -> dict:
@@ -313,14 +322,15 @@ class ArmModel(_Model):
             raise ValueError("torque_constant: must not be zero")
         return self
 
-    def params(self):
-        """As :class:`planner.arms.ArmParams`."""
+    def params(self) -> ArmParams:
+        """Return the arm as :class:`planner.arms.ArmParams` (Table 1's parameters)."""
         from planner.arms import ArmParams
 
-        return ArmParams(base=tuple(self.base), lengths=tuple(self.lengths),
-                         masses=tuple(self.masses), com=tuple(self.com),
-                         inertia=tuple(self.inertia), torque_constant=tuple(self.torque_constant),
-                         friction_constant=tuple(self.friction_constant))
+        # the tuple fields are tuples already (validated); ``base`` is a list of two
+        return ArmParams(base=(self.base[0], self.base[1]), lengths=self.lengths,
+                         masses=self.masses, com=self.com, inertia=self.inertia,
+                         torque_constant=self.torque_constant,
+                         friction_constant=self.friction_constant)
 
 
 class RobotsModel(_Model):
@@ -343,7 +353,7 @@ class Objective(_Model):
             "among ties. weighted: least 1/2 sum w_k |f_k - f_k^0|^2."
         ),
     )
-    weights: list[_range(hi=1e6, gt=0.0)] | None = Field(
+    weights: list[Annotated[float, _range(hi=1e6, gt=0.0)]] | None = Field(
         None, description="weighted: w_k, one per contact (default 1) [-]."
     )
     target_forces: list[ForceVec] | None = Field(
@@ -447,7 +457,9 @@ class Contact(_Model):
     """One point contact with Coulomb friction."""
 
     point: LengthVec = Field(..., description="Contact point, 2 or 3 coordinates [m].")
-    normal: Annotated[list[_range(-1e3, 1e3)], Field(min_length=2, max_length=3)] = Field(
+    normal: Annotated[
+        list[Annotated[float, _range(-1e3, 1e3)]], Field(min_length=2, max_length=3)
+    ] = Field(
         ..., description="Inward normal of the object at the contact (need not be unit) [-]."
     )
     friction_coefficient: Friction = Field(DEFAULT_FRICTION, description="mu at this contact [-].")
@@ -528,7 +540,7 @@ class AllocationRequest(_Model):
             "(Eqs. (19), (33)-(34)); the minimum-norm solution meets one with equality."
         ),
     )
-    min_normal_force: _range(0.0, 1e7) = Field(
+    min_normal_force: Annotated[float, _range(0.0, 1e7)] = Field(
         0.0, description="Lower bound on every normal force f_k.n_k, Eq. (15) [N]."
     )
     backend: str = Field(

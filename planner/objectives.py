@@ -213,9 +213,9 @@ def with_normal_force_bound(problem: ForceProblem, fmax: float) -> ForceProblem:
 def _max_margin(backend: Backend, problem: ForceProblem, obj: Objective,
                 options: BackendOptions) -> ForceSolution:
     """Bisection on the smallest margin m; see the module docstring."""
-    assert problem.mu is not None and problem.normals is not None
     if obj.max_normal_force is not None:
         problem = with_normal_force_bound(problem, obj.max_normal_force)
+    assert problem.mu is not None and problem.normals is not None
     sol = backend.solve(problem, options)  # m = 0: the problem itself
     ok = _feasible(problem, sol)
     atan_mu = np.arctan(problem.mu)
