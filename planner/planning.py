@@ -20,6 +20,7 @@ import numpy as np
 from planner import grasp, objectives
 from planner.allocation import build_problem, diagnose, residuals
 from planner.backends import get_backend
+from planner.contact_circle import ContactPlan
 from planner.contact_location import contact_geometry, plan_contacts
 from planner.errors import SolverError
 from planner.force_problem import ForceProblem
@@ -37,7 +38,7 @@ from planner.models import (
     as_request,
 )
 from planner.reach import ArmMotion, arm_checks, arm_motion
-from planner.shapes import Circle, shape_from_model
+from planner.shapes import Circle, SupportShape, shape_from_model
 from planner.trajectory import per_sample, pose_samples
 
 FCC_TOL = 1e-6  # [N] f_cc above f_cc^d by more than this is reported as raised
@@ -146,13 +147,13 @@ class PlanContext:
     f_r: tuple
     m_r: tuple
     f_cc: tuple
-    contacts: object  # ContactPlan
+    contacts: ContactPlan
     p1: np.ndarray
     p2: np.ndarray
     n1: np.ndarray
     n2: np.ndarray
     wrench: np.ndarray | None = None  # (N, 3) external wrench [N, N, N m]
-    shape: object = None  # SupportShape
+    shape: SupportShape | None = None
     _problem: ForceProblem | None = field(default=None, repr=False)
 
     @property
@@ -241,12 +242,15 @@ def assemble(ctx: PlanContext, sol, name: str) -> Plan:
     infeasible = sol.infeasible()
     solved = found & np.isin(sol.status, [Status.optimal.value, Status.inaccurate.value])
     inaccurate = sol.status == Status.inaccurate.value
+    assert cp.singular is not None  # plan_contacts sets it
+    codes: list[str | np.ndarray] = [  # a code per condition; the arms' own per sample
+        SampleStatus.infeasible.value, SampleStatus.solver_failed.value, arm_status,
+        SampleStatus.inaccurate.value, SampleStatus.singular.value,
+        SampleStatus.critical_force_raised.value, SampleStatus.no_exact_solution.value]
     sample_status = np.select(
         [infeasible, ~solved, arm_status != "", inaccurate, cp.singular,
          fcc > f_cc[0] + FCC_TOL, ~cp.exact],
-        [SampleStatus.infeasible.value, SampleStatus.solver_failed.value, arm_status,
-         SampleStatus.inaccurate.value, SampleStatus.singular.value,
-         SampleStatus.critical_force_raised.value, SampleStatus.no_exact_solution.value],
+        codes,
         SampleStatus.ok.value,
     )
 
