@@ -44,13 +44,20 @@ class ArmParams:
 
     Attributes
     ----------
-    base: position of joint 1 in the world [m].
-    lengths: link lengths l_1, l_2, l_3 [m].
-    masses: link masses [kg].
-    com: distance of each link's centre of mass from its proximal joint [m].
-    inertia: link inertia about its centre of mass [kg m^2].
-    torque_constant: DAC units per N m (sign is the DAC's; only |.| matters here).
-    friction_constant: Coulomb friction in DAC units.
+    base : tuple of float
+        Position of joint 1 in the world [m].
+    lengths : tuple of float
+        Link lengths l_1, l_2, l_3 [m].
+    masses : tuple of float
+        Link masses [kg].
+    com : tuple of float
+        Distance of each link's centre of mass from its proximal joint [m].
+    inertia : tuple of float
+        Link inertia about its centre of mass [kg m^2].
+    torque_constant : tuple of float
+        DAC units per N m (sign is the DAC's; only |.| matters here).
+    friction_constant : tuple of float
+        Coulomb friction in DAC units.
     """
 
     base: tuple[float, float]

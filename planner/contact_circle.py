@@ -63,13 +63,20 @@ def circle_closed_form(f_r, f_cc) -> ContactPlan:
     force passes through the centre (Eq. (32) with m_r = 0). The normals are
     the force directions, phi_i = atan2(f_i).
 
-    Parameters
-    ----------
-    f_r: tuple (f_r, f_r_dot, f_r_ddot) of (N, 2) arrays [N, N/s, N/s^2].
-    f_cc: tuple (f_cc, f_cc_dot, f_cc_ddot) of (N,) arrays.
-
     Where |f_r| vanishes (weightless and unaccelerated), u = (1, 0): the palms face
     each other horizontally.
+
+    Parameters
+    ----------
+    f_r : tuple of numpy.ndarray
+        (f_r, f_r_dot, f_r_ddot), each (N, 2) [N, N/s, N/s^2].
+    f_cc : tuple of numpy.ndarray
+        (f_cc^d, its first and second time derivatives), each (N,) [N, N/s, N/s^2].
+
+    Returns
+    -------
+    ContactPlan
+        Palm orientations phi_1, phi_2 [rad] with their rates, and normal forces [N].
     """
     r, r_dot, r_ddot = f_r
     c, c_dot, c_ddot = f_cc

@@ -102,13 +102,23 @@ def resultant(mass: float, inertia: float, gravity, pose_d, wrench_d):
 
     Parameters
     ----------
-    mass: m_O [kg]; inertia: I_O [kg m^2]; gravity: (2,) [m/s^2].
-    pose_d: pose derivatives 0..4, each (N, 3) [m, rad, ... per s^k].
-    wrench_d: external wrench W = (w_f [N], w_m [N m]) derivatives 0..2, each (N, 3).
+    mass : float
+        Object mass m_O [kg].
+    inertia : float
+        Object inertia I_O about its centre of mass [kg m^2].
+    gravity : array_like
+        Gravitational acceleration g, (2,) [m/s^2].
+    pose_d : sequence of numpy.ndarray
+        Pose derivatives 0..4, each (N, 3) [m, rad, ... per s^k].
+    wrench_d : sequence of numpy.ndarray
+        External wrench W = (w_f [N], w_m [N m]) and its derivatives 0..2, each (N, 3).
 
     Returns
     -------
-    (f_r, f_r_dot, f_r_ddot) each (N, 2) [N, N/s, N/s^2], (m_r, m_r_dot, m_r_ddot) each (N,).
+    f_r : tuple of numpy.ndarray
+        (f_r, f_r_dot, f_r_ddot), each (N, 2) [N, N/s, N/s^2], Eq. (29).
+    m_r : tuple of numpy.ndarray
+        (m_r, m_r_dot, m_r_ddot), each (N,) [N m, N m/s, N m/s^2], Eq. (30).
     """
     g = np.asarray(gravity, dtype=float)
     f_r = tuple(resultant_force(mass, pose_d[k + 2][:, :2], g if k == 0 else 0.0 * g,
@@ -127,9 +137,17 @@ def f1_e12_setpoint(f_cc_d, f_r, e: np.ndarray):
 
     Parameters
     ----------
-    f_cc_d: f_cc^d [N], scalar or (N,).
-    f_r: the resultant m_O^d r_t^d'' - w_f^d [N], (2,) or (N, 2).
-    e: e12 [-], (2,) or (N, 2).
+    f_cc_d : float or numpy.ndarray
+        Desired critical force f_cc^d [N], scalar or (N,).
+    f_r : numpy.ndarray
+        The resultant m_O^d r_t^d'' - w_f^d [N], (2,) or (N, 2).
+    e : numpy.ndarray
+        Unit vector e12 from contact 1 to contact 2 [-], (2,) or (N, 2).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        f_1^d . e12 [N], scalar or (N,).
     """
     s = _dot(f_r, e)
     return f_cc_d + 0.5 * np.abs(s) + 0.5 * s  # Eq. (38)

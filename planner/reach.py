@@ -217,10 +217,12 @@ def arm_checks(motions, robots, t):
 
     Returns
     -------
-    status: (N,) array of '' or one of unreachable / collision / joint_limit /
-    torque_limit (the first that applies, in that order, over both arms);
-    first: (sample, arm index, constraint, violation, message) of the earliest
-    violation, or None.
+    status : numpy.ndarray
+        (N,) array of '' or one of unreachable / collision / joint_limit /
+        torque_limit (the first that applies, in that order, over both arms).
+    first : tuple or None
+        (sample, arm index, constraint, violation, message) of the earliest
+        violation (violation in m, rad or N m), or None.
     """
     n = len(t)
     status = np.full(n, "", dtype="<U16")
