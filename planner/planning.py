@@ -20,6 +20,7 @@ import numpy as np
 from planner import grasp, objectives
 from planner.allocation import build_problem, diagnose, residuals
 from planner.backends import get_backend
+from planner.contact_circle import ContactPlan
 from planner.contact_location import contact_geometry, plan_contacts
 from planner.errors import SolverError
 from planner.force_problem import ForceProblem
@@ -37,7 +38,7 @@ from planner.models import (
     as_request,
 )
 from planner.reach import ArmMotion, arm_checks, arm_motion
-from planner.shapes import Circle, shape_from_model
+from planner.shapes import Circle, SupportShape, shape_from_model
 from planner.trajectory import per_sample, pose_samples
 
 FCC_TOL = 1e-6  # [N] f_cc above f_cc^d by more than this is reported as raised
@@ -49,13 +50,16 @@ def plan(request, *, backend: str | None = None) -> Plan:
 
     Parameters
     ----------
-    request: a :class:`~planner.models.PlanRequest` or the equivalent dict (the JSON document).
-    backend: overrides ``request.backend``.
+    request : PlanRequest or dict
+        A :class:`~planner.models.PlanRequest` or the equivalent dict (the JSON document).
+    backend : str, optional
+        Overrides ``request.backend``.
 
     Returns
     -------
-    :class:`~planner.models.Plan`. Infeasible samples carry zero forces, their
-    ``sample_status`` says why, and ``diagnosis`` explains the first of them.
+    Plan
+        Infeasible samples carry zero forces, their ``sample_status`` says why, and
+        ``diagnosis`` explains the first of them.
     """
     req: PlanRequest = as_request(PlanRequest, request)
     be = get_backend(backend or req.backend)
@@ -83,7 +87,7 @@ def _plain(options: BackendOptions) -> bool:
 
 
 def circle_allocation(ctx: PlanContext, tol: float, version: str) -> ForceSolution | None:
-    """The closed-form allocation read off the circle's contact plan, or None if it does not apply.
+    """Read the closed-form allocation off a circle's contact plan (None where it does not apply).
 
     On a circle whose contact plan is exact everywhere (Figure 6: equal load sharing,
     e_12 perpendicular to f_r, m_r = 0), the contacts are antipodal and e_12 is
@@ -143,13 +147,13 @@ class PlanContext:
     f_r: tuple
     m_r: tuple
     f_cc: tuple
-    contacts: object  # ContactPlan
+    contacts: ContactPlan
     p1: np.ndarray
     p2: np.ndarray
     n1: np.ndarray
     n2: np.ndarray
     wrench: np.ndarray | None = None  # (N, 3) external wrench [N, N, N m]
-    shape: object = None  # SupportShape
+    shape: SupportShape | None = None
     _problem: ForceProblem | None = field(default=None, repr=False)
 
     @property
@@ -167,7 +171,20 @@ class PlanContext:
 
 
 def prepare(req: PlanRequest) -> PlanContext:
-    """Steps 1-3: resultant, contact locations, and the allocation problem at the contacts."""
+    """Run steps 1-3: resultant, contact locations, and the allocation problem at the contacts.
+
+    Parameters
+    ----------
+    req : PlanRequest
+        A validated plan request.
+
+    Returns
+    -------
+    PlanContext
+        The pose samples and their derivatives, the resultant f_r [N] and m_r [N m] of
+        Eqs. (29)-(30), f_cc^d [N], the contact plan of Eqs. (31)-(34), and the contact
+        points [m] and inward normals [-]; the allocation problem is built on first use.
+    """
     shape = shape_from_model(req.object.shape)
     mass, inertia = req.object.mass, req.object.inertia_value()
 
@@ -225,12 +242,15 @@ def assemble(ctx: PlanContext, sol, name: str) -> Plan:
     infeasible = sol.infeasible()
     solved = found & np.isin(sol.status, [Status.optimal.value, Status.inaccurate.value])
     inaccurate = sol.status == Status.inaccurate.value
+    assert cp.singular is not None  # plan_contacts sets it
+    codes: list[str | np.ndarray] = [  # a code per condition; the arms' own per sample
+        SampleStatus.infeasible.value, SampleStatus.solver_failed.value, arm_status,
+        SampleStatus.inaccurate.value, SampleStatus.singular.value,
+        SampleStatus.critical_force_raised.value, SampleStatus.no_exact_solution.value]
     sample_status = np.select(
         [infeasible, ~solved, arm_status != "", inaccurate, cp.singular,
          fcc > f_cc[0] + FCC_TOL, ~cp.exact],
-        [SampleStatus.infeasible.value, SampleStatus.solver_failed.value, arm_status,
-         SampleStatus.inaccurate.value, SampleStatus.singular.value,
-         SampleStatus.critical_force_raised.value, SampleStatus.no_exact_solution.value],
+        codes,
         SampleStatus.ok.value,
     )
 
