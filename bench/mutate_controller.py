@@ -175,7 +175,8 @@ def report(root_dir: str = "mutants") -> int:
             return f"{'-':>17s}"
         return f"{c['killed']:4d}/{judged:<4d} {100 * c['killed'] / judged:5.1f}%"
 
-    print(f"sample: every {table.get('sample_every', 1)}th mutant of the physics functions; "
+    every = table.get('sample_every', 1)
+    print(f"sample: 1 in {every} of the physics functions' mutants (CRC-32 % {every} == 0); "
           f"before = without {', '.join(table.get('new_tests', [])) or '(nothing)'}")
     print(f"{'module':26s} {'before':>17s} {'no tests':>8s}   {'after':>17s} {'no tests':>8s}"
           "  not run")
