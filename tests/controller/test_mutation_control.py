@@ -376,3 +376,89 @@ def test_reference_of_a_three_sample_plan_is_exact_for_a_quadratic():
     np.testing.assert_array_equal(tab.f_cc_d_dot, 0.0)
     np.testing.assert_array_equal(tab.wrench_dot, 0.0)
     np.testing.assert_array_equal(tab.f_cc_d, 9.0)
+
+
+# ------------------------------------------------- round 3 (every 4th mutant's survivors)
+def test_numpy_and_casadi_angle_wraps_agree_on_the_branch_points():
+    """The compiled loop's wrap (C's fmod, truncating) is numpy's floor ``%`` to [-pi, pi):
+    also at the branch points e = +-pi (wrapped to -pi) and at odd multiples of pi."""
+    import casadi as ca
+
+    from controller.control import CASADI, NUMPY
+
+    for angles in ([np.pi, -np.pi], [0.0, 2 * np.pi], [-2.5, 4.0], [7.0, -7.0]):
+        e = np.r_[0.1, -0.2, 0.3, angles]
+        want = np.r_[e[:2], (e[2:] + np.pi) % (2 * np.pi) - np.pi]
+        np.testing.assert_array_equal(NUMPY.wrap(e), want)
+        np.testing.assert_allclose(np.asarray(ca.evalf(CASADI.wrap(ca.DM(e)))).ravel(), want,
+                                   rtol=0, atol=1e-15)
+    assert NUMPY.wrap(np.r_[0, 0, 0, np.pi, -np.pi])[3:].tolist() == [-np.pi, -np.pi]
+
+
+def test_control_output_carries_the_plants_contact_forces_at_the_torque_state():
+    """F_1, F_2, e12, z3 and y2 of the controller's output are those of the plant (its KKT
+    solve, Eqs. (5)-(6)) at q(zeta) with the torque state tau."""
+    zeta, zd, tau, c, model = _point(31)
+    ref = Reference(zeta, np.zeros(5), np.zeros(5), np.zeros(5), 6.0)
+    out = NonlinearController(model)(zeta, zd, tau, ref, y2_measured=5.5)
+    T = model.terms(zeta, zd)
+    qdd, cs = Plant(DISC, c).contact(T.q, T.q_dot, tau)
+    np.testing.assert_allclose(out.F1, cs.f1, atol=1e-8)
+    np.testing.assert_allclose(out.F2, cs.f2, atol=1e-8)
+    np.testing.assert_allclose(out.e12, (cs.P2 - cs.P1) / np.linalg.norm(cs.P2 - cs.P1),
+                               atol=1e-13)
+    np.testing.assert_allclose(out.z3, _zdd(qdd), atol=1e-8)
+    assert out.y2_model == pytest.approx(out.e12 @ cs.f1, abs=1e-8) and out.y2 == 5.5
+
+
+def test_the_papers_position_loop_has_no_memory_of_the_error():
+    """Without position_integral, Eq. (27) is static in the error: the same state gives the
+    same u call after call (dt > 0), the integral stays zero and ki is 0."""
+    zeta, zd, tau, _c, model = _point(32)
+    ctrl = NonlinearController(model)
+    ref = Reference(zeta + np.r_[0.004, -0.003, 0.02, 0.01, -0.01], np.zeros(5), np.zeros(5),
+                    np.zeros(5), 6.0)
+    u = [ctrl(zeta, zd, tau, ref, dt=0.05).u for _ in range(3)]
+    np.testing.assert_array_equal(u[1], u[0])
+    np.testing.assert_array_equal(u[2], u[0])
+    np.testing.assert_array_equal(ctrl.integral, np.zeros(5))
+    assert ctrl.gains()[3] == 0.0
+
+
+@pytest.mark.parametrize("backlash", [0.02, 1.0, 2.5])
+def test_encoders_read_half_the_backlash_on_the_side_of_the_torque(backlash):
+    """theta_m = theta + b/2 sign(tau) [rad] for any backlash b; exact with b = 0."""
+    theta = np.array([0.3, -0.2, 1.1, 2.0, 0.4, -0.7])
+    tau = np.array([1.0, -2.0, 0.0, 3.0, -0.1, 0.5])
+    enc = Sensors(np.random.default_rng(0), 0.11, backlash=backlash)
+    np.testing.assert_allclose(enc.encoders(theta, tau), theta + 0.5 * backlash * np.sign(tau),
+                               rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(Sensors(np.random.default_rng(0), 0.11).encoders(theta, tau),
+                                  theta)
+
+
+def test_reference_of_a_plan_without_wrench_or_torques_has_them_zero():
+    """A plan without ``external_wrench``, ``tau1``, ``tau2``: W = 0 (its rate 0) and the
+    planned torques are zero, (K, 3) each."""
+    t = np.array([0.0, 0.5, 1.0])
+    x = 0.1 + 0.2 * t
+    plan = {"t": t, "pose": np.column_stack([x, x, x]),
+            "pose_dot": np.full((3, 3), 0.2), "pose_ddot": np.zeros((3, 3)),
+            "pose_dddot": np.zeros((3, 3)), "phi1": x, "phi2": 3 - x,
+            "phi1_dot": np.full(3, 0.2), "phi2_dot": np.full(3, -0.2), "phi1_ddot": 0 * t,
+            "phi2_ddot": 0 * t, "f_cc_desired": np.full(3, 9.0)}
+    tab = reference_table(plan, np.array([0.2, 0.7]))
+    for col in (tab.wrench, tab.wrench_dot, tab.tau1, tab.tau2):
+        assert col.shape == (2, 3) and not col.any()
+    np.testing.assert_allclose(tab.zeta[:, 0], 0.1 + 0.2 * np.array([0.2, 0.7]), atol=1e-12)
+
+
+def test_estimate_pose_refuses_a_radius_that_is_not_positive():
+    """R = 0 [m] would divide by zero in phi_O = phi_i + (d_i - c_i) / R: refused by name."""
+    from controller.sensing import SensingError
+
+    arms = (DISC.arm1, DISC.arm2)
+    theta = np.array([0.3, -0.2, 1.1, 2.0, 0.4, -0.7])
+    for radius in (0.0, -0.1):
+        with pytest.raises(SensingError, match="radius"):
+            estimate_pose(theta, np.zeros(2), arms, radius, np.zeros(2))

@@ -361,3 +361,63 @@ def test_system_vector_carries_the_balls_parameters_into_the_dynamics():
     assert ball.I * qdd[8] == pytest.approx(moment, abs=1e-10)
     for P, n in ((cs.P1, cs.n1), (cs.P2, cs.n2)):
         np.testing.assert_allclose(P, q[6:8] - 0.09 * n, atol=1e-13)
+
+
+# ------------------------------------------------- round 3 (every 4th mutant's survivors)
+def test_check_many_finds_isolated_events_at_any_normal_force_without_warnings():
+    """check_many visits only the instants where Eq. (15), Eq. (16) or the palm edge may be
+    violated, and the one after each: isolated slips at f_n < 1 N (|f_t| / f_n > mu though
+    |f_t| f_n < mu), closed by one instant of sticking and opened again, one at f_n > 1 N,
+    a separation and an edge contact are each found, as K calls of check find them;
+    f_n = 0 (touching, with or without f_t) raises no numpy warning."""
+    import warnings
+
+    n, half = 14, 0.075
+    t = 1e-3 * np.arange(n)
+    fn = np.full((n, 2), 4.0)
+    ft = np.zeros((n, 2))
+    d = np.zeros((n, 2))
+    fn[2, 0], ft[2, 0] = 0.5, 0.3  # ratio 0.6 > mu = 0.5: slip
+    fn[4, 0], ft[4, 0] = 0.5, -0.3  # again, after an instant of sticking: a second event
+    fn[5, 1], ft[5, 1] = 3.0, -1.8  # ratio 0.6: slip
+    fn[7, 1] = -0.2  # separation
+    d[9, 0] = 0.08  # past the palm's edge
+    fn[11, 0], ft[11, 0] = 0.0, 0.0  # touching: no event
+    fn[13, 1], ft[13, 1] = 0.0, 0.1  # f_t without f_n: slip of ratio inf
+    many, one = Plant(System(), np.zeros(2)), Plant(System(), np.zeros(2))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        many.check_many(t, fn, ft, d, half)
+    for k in range(n):
+        one.check(float(t[k]), _cs(fn[k], ft[k], d[k]), half)
+    got = [(e.kind, e.contact, e.t_start, e.t_end) for e in many.events.events]
+    assert got == [("slip", 1, t[2], t[2]), ("slip", 1, t[4], t[4]), ("slip", 2, t[5], t[5]),
+                   ("separation", 2, t[7], t[7]), ("palm_edge", 1, t[9], t[9]),
+                   ("slip", 2, t[13], t[13])]
+    assert [e.as_dict() for e in many.events.events] == [e.as_dict() for e in one.events.events]
+    assert many.events.events[0].worst == pytest.approx(0.3 / 0.5 - 0.5, abs=1e-15)
+
+
+def test_plant_without_joint_friction_adds_no_friction_torque():
+    """coulomb = None: the friction torque of the six joints is zero (N m)."""
+    tau_f = Plant(System(), np.zeros(2)).friction_torque(np.ones(6))
+    assert tau_f.shape == (6,) and not tau_f.any()
+
+
+def test_object_bias_of_eq6_without_a_wrench_is_gravity_alone():
+    """h_O = -m g - W of Eq. (6); W = None means no wrench: h_O = (-m g_x, -m g_y, 0)."""
+    from controller.contact import mass_and_bias
+
+    system = System(ball=Ball(radius=0.1, mass=0.6, inertia=0.004), gravity=(0.7, -9.6))
+    q = np.r_[0.3, -0.4, 1.2, 2.5, 0.5, -0.9, 0.1, 0.3, 0.2]
+    qd = np.linspace(-1.0, 1.0, 9)
+    p = system.vector()
+    M0, h0 = (np.asarray(x) for x in mass_and_bias(q, qd, p))
+    w = np.array([0.8, -0.3, 0.02])
+    M1, h1 = (np.asarray(x) for x in mass_and_bias(q, qd, p, w))
+    np.testing.assert_allclose(h0.ravel()[6:9], [-0.6 * 0.7, 0.6 * 9.6, 0.0], atol=1e-15)
+    np.testing.assert_allclose(h1.ravel()[6:9], [-0.6 * 0.7 - 0.8, 0.6 * 9.6 + 0.3, -0.02],
+                               atol=1e-15)
+    np.testing.assert_array_equal(M0, M1)
+    np.testing.assert_array_equal(h0.ravel()[:6], h1.ravel()[:6])
+    np.testing.assert_allclose(np.diag(M0)[6:9], [0.6, 0.6, 0.004], atol=1e-15)
