@@ -120,21 +120,10 @@ def _vec(v):
     return ca.vertcat(*v)
 
 
-def joint_points(theta, arm):
-    """Joints A_1, A_2, A_3 and palm centre E of one arm [m] (SX 2-vectors)."""
-    return [_vec(p) for p in _arms.joint_points(theta, arm, CASADI)]
-
-
 def palm_frame(theta, arm):
     """Palm centre E_i [m], outward normal n_i, tangent t_i and phi_i [rad] (SX)."""
     E, n, t, phi = _arms.palm_frame(theta, arm, CASADI)
     return _vec(E), _vec(n), _vec(t), phi
-
-
-def link_coms(theta, arm):
-    """Centres of mass of the three links [m] and the link angles [rad]."""
-    coms, ang = _arms.link_coms(theta, arm, CASADI)
-    return [_vec(c) for c in coms], ang
 
 
 _ARM_DYN = None
