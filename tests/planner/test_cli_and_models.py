@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -70,10 +71,15 @@ def test_bad_request_names_the_field(tmp_path, short_request, capsys):
     assert "object.mass" in capsys.readouterr().err
 
 
-def test_console_script_is_installed(short_file):
-    out = subprocess.run([sys.executable, "-m", "planner.cli", "backends"], capture_output=True,
-                         text=True, check=True).stdout
-    assert "closed-form" in out and "SOCP" in out
+def test_console_script_is_installed():
+    """The installed ``rolling-contacts`` command (pyproject's entry point), every subcommand."""
+    exe = Path(sys.executable).with_name("rolling-contacts")
+    out = subprocess.run([str(exe), "--help"], capture_output=True, text=True, check=True,
+                         timeout=120).stdout
+    assert out.startswith("usage: rolling-contacts")
+    for command in ("plan", "compare", "backends", "animate", "mjcf", "serve", "simulate",
+                    "sweep"):
+        assert f"\n    {command} " in out, command
 
 
 @pytest.mark.parametrize(("patch", "field"), [
