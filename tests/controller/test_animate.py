@@ -136,11 +136,13 @@ def test_palms_touch_the_ball_at_the_planned_orientation(paper_scene, paper_plan
             assert float(n @ (s.pose[k, :2] - E)) == pytest.approx(s.radius, abs=1e-12)
 
 
-def test_plan_joint_angles_are_used_when_present(paper_plan):
+def test_plan_joint_angles_are_used_when_present():
     """A plan that carries theta1/theta2 (N x 3 rad) is drawn from them, not re-solved."""
     from planner.models import dump_plan_json
 
-    doc = json.loads(dump_plan_json(paper_plan))
+    request = json.loads((ROOT / "examples" / "paper.json").read_text())
+    request["trajectory"]["rate"] = 10.0  # the paper's path, 81 samples: a small document
+    doc = json.loads(dump_plan_json(planner.plan(request)))
     n = len(doc["t"])
     doc["theta1"] = np.tile([2.0, -1.0, -0.8], (n, 1)).tolist()
     doc["theta2"] = np.tile([1.5, 1.0, 0.6], (n, 1)).tolist()
