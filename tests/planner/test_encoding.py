@@ -27,6 +27,12 @@ def paper_plan() -> Plan:
 
 
 @pytest.fixture(scope="module")
+def paper_json(paper_plan) -> str:
+    """The paper plan's JSON document (9.5 MB), written once for the module."""
+    return dump_plan_json(paper_plan)
+
+
+@pytest.fixture(scope="module")
 def infeasible_plan() -> Plan:
     """A ball spun hard with mu = 0.05: friction cannot supply the moment (infeasible samples)."""
     n = 21
@@ -53,11 +59,11 @@ def _assert_same(a: Plan, b: Plan, skip: tuple[str, ...] = ()) -> None:
 
 
 @pytest.mark.parametrize("fmt", FORMATS)
-def test_round_trip_is_bit_identical(paper_plan, fmt):
+def test_round_trip_is_bit_identical(paper_plan, paper_json, fmt):
     back = decode_plan(encode_plan(paper_plan, fmt), fmt)
     _assert_same(paper_plan, back)
     # and the decoded plan writes the same JSON, byte for byte
-    assert dump_plan_json(back) == dump_plan_json(paper_plan)
+    assert dump_plan_json(back) == paper_json
 
 
 @pytest.mark.parametrize("fmt", FORMATS)
@@ -67,7 +73,7 @@ def test_round_trip_keeps_statuses_and_diagnosis(infeasible_plan, fmt):
 
 
 @pytest.mark.parametrize("decode", [decode_npz_columns, decode_arrow_columns])
-def test_columns_have_json_dtypes_and_shapes(paper_plan, decode):
+def test_columns_have_json_dtypes_and_shapes(paper_plan, paper_json, decode):
     fmt = "npz" if decode is decode_npz_columns else "arrow"
     columns, meta = decode(encode_plan(paper_plan, fmt))
     n = paper_plan.t.shape[0]
@@ -77,7 +83,7 @@ def test_columns_have_json_dtypes_and_shapes(paper_plan, decode):
     assert columns["sample_status"].dtype.kind == "U"
     assert meta["status"] == paper_plan.status.value
     # the JSON document has the same keys: columns + metadata
-    assert set(columns) | set(meta) == set(json.loads(dump_plan_json(paper_plan)))
+    assert set(columns) | set(meta) == set(json.loads(paper_json))
 
 
 def test_binary_is_smaller_than_json(paper_plan):
