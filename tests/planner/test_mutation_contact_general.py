@@ -227,3 +227,71 @@ def test_continuation_takes_the_root_next_to_the_converged_neighbour():
     assert okc[0]
     np.testing.assert_allclose([plan.phi1[5], plan.phi2[5], plan.force1[5], plan.force2[5]],
                                zc[0], atol=1e-12)
+
+
+def _disc_split_angle(R, phi1, phi2, fr, mr, fc):
+    """max(|alpha_1|, |alpha_2|) of the squeezed split on a disc, by SVD (not the planner's split).
+
+    Contacts at -R n_i (n_i = (cos phi_i, sin phi_i)), balance f_1 + f_2 = f_r and
+    rho_1 x f_1 + rho_2 x f_2 = m_r: the minimum-norm forces (pseudo-inverse) plus the
+    squeeze lambda (e12, -e12) / sqrt(2) that brings min(f_1.e12, -f_2.e12) to f_cc^d
+    (Eqs. (19), (33)-(34)); inf where lambda < 0 (the split already squeezes harder) or a
+    palm would pull. Vectorised over the contact pairs phi1, phi2 (K,).
+    """
+    n1 = np.stack([np.cos(phi1), np.sin(phi1)], axis=-1)
+    n2 = np.stack([np.cos(phi2), np.sin(phi2)], axis=-1)
+    r1, r2 = -R * n1, -R * n2
+    A = np.zeros((len(phi1), 3, 4))
+    A[:, 0, [0, 2]] = 1.0
+    A[:, 1, [1, 3]] = 1.0
+    A[:, 2, :] = np.column_stack([-r1[:, 1], r1[:, 0], -r2[:, 1], r2[:, 0]])
+    f = np.einsum("kij,j->ki", np.linalg.pinv(A), np.r_[fr, mr])
+    e = (r2 - r1) / np.linalg.norm(r2 - r1, axis=1)[:, None]
+    s1 = np.einsum("ki,ki->k", f[:, :2], e)
+    s2 = -np.einsum("ki,ki->k", f[:, 2:], e)
+    lam = np.sqrt(2.0) * (fc - np.minimum(s1, s2))
+    f1 = f[:, :2] + lam[:, None] * e / np.sqrt(2.0)
+    f2 = f[:, 2:] - lam[:, None] * e / np.sqrt(2.0)
+    a = [np.abs(np.arctan2(n[:, 0] * g[:, 1] - n[:, 1] * g[:, 0], np.einsum("ki,ki->k", n, g)))
+         for n, g in ((n1, f1), (n2, f2))]
+    push = (np.einsum("ki,ki->k", n1, f1) > 0) & (np.einsum("ki,ki->k", n2, f2) > 0)
+    return np.where((lam >= 0) & push, np.maximum(*a), np.inf)
+
+
+def test_no_root_sample_takes_the_minimax_contacts_and_differenced_rates():
+    """general_shape where Eqs. (31)-(34) have no root (m_r != 0 on a disc: Eq. (32) reads
+    -m_r = 0), cheaply: the disc's Eq. (32) row of the Jacobian is zero, so every Newton
+    start stops at once. The middle of three samples is such a sample. Its contacts are the
+    bounded minimax (by an SVD split and a grid, not the planner's split), its forces NaN,
+    and its rates the second-order differences of the planned angles (by hand)."""
+    R, t = 0.1, np.array([0.0, 0.1, 0.2])
+    z3 = np.zeros(3)
+    fr = np.column_stack([0.3 * np.sin(t), 4.0 + t**2])
+    frd = np.column_stack([0.3 * np.cos(t), 2 * t])
+    frdd = np.column_stack([-0.3 * np.sin(t), 2 + z3])
+    mr, fc, po = np.array([0.0, 0.02, 0.0]), np.full(3, 2.0), 0.2 * t
+    plan = cg.general_shape(Circle(R), (fr, frd, frdd), (mr, z3, z3), (fc, z3, z3),
+                            (po, 0.2 + z3, z3), t)
+    assert plan.exact.tolist() == [True, False, True]
+    assert np.isnan([plan.force1[1], plan.force2[1]]).all()
+    assert np.isfinite(np.r_[plan.force1[[0, 2]], plan.force2[[0, 2]]]).all()
+    # the moment-free plan of Figure 6 at sample 1, by hand: f_i = f_r / 2 +- f_cc R(-90) e_r
+    u = np.array([fr[1, 1], -fr[1, 0]]) / np.linalg.norm(fr[1])
+    z0 = [np.arctan2(*(0.5 * fr[1] + s * fc[1] * u)[::-1]) for s in (1.0, -1.0)]
+    p = np.array([plan.phi1[1], plan.phi2[1]])
+    p = z0 + (p - z0 + np.pi) % (2 * np.pi) - np.pi  # the plan's branch, not its value
+    assert np.abs(p - z0).max() <= cg.MINIMAX_BOX + 1e-12
+    at_plan = _disc_split_angle(R, p[:1], p[1:], fr[1], mr[1], fc[1])[0]
+    at_guess = _disc_split_angle(R, np.array(z0[:1]), np.array(z0[1:]), fr[1], mr[1], fc[1])[0]
+    o = np.linspace(-cg.MINIMAX_BOX, cg.MINIMAX_BOX, 41)
+    g1, g2 = (a.ravel() for a in np.meshgrid(z0[0] + o, z0[1] + o, indexing="ij"))
+    grid_best = _disc_split_angle(R, g1, g2, fr[1], mr[1], fc[1]).min()
+    assert np.isfinite(grid_best) and at_plan < at_guess - 1e-3  # the fallback helps
+    assert at_plan <= grid_best + 1e-9
+    dt = t[1] - t[0]
+    for ph, rate, acc in ((plan.phi1, plan.phi1_dot, plan.phi1_ddot),
+                          (plan.phi2, plan.phi2_dot, plan.phi2_ddot)):
+        # np.gradient(edge_order=2) on three points is the interpolating parabola's slope
+        assert rate[1] == pytest.approx((ph[2] - ph[0]) / (2 * dt), rel=1e-9)
+        assert acc[1] == pytest.approx((ph[0] - 2 * ph[1] + ph[2]) / dt**2, rel=1e-9)
+        assert abs(acc[1]) > 1.0  # the differenced jump, not a zero left in place
