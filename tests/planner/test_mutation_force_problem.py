@@ -112,3 +112,46 @@ def test_inconsistent_balance_is_screened_relative_to_each_samples_load():
                          cone="pyramid")
     assert prob.infeasible_equalities[0] == pytest.approx(1e-6, rel=1e-6)
     assert prob.infeasible_equalities[1] == 0.0
+
+
+@pytest.mark.parametrize("cone", ["exact", "pyramid"])
+def test_with_friction_keeps_a_degenerate_samples_placeholder(cone):
+    """A batch of the grasp above and one whose three contacts coincide (rank 3 < 6 of
+    Eqs. (29)-(30), flagged degenerate): shrinking the cones changes the good sample's cone
+    rows as a fresh build at the new mu does, and leaves the other's trivially feasible
+    placeholder (zero cone rows) as it was, finite."""
+    pts = np.concatenate([PTS3, np.zeros((1, 3, 3)) + [0.0, 0.0, 0.1]])
+    nrm = np.concatenate([NRM3, NRM3])
+
+    def build(mu):
+        return build_problem(pts, nrm, mu, np.array([[0.0, 0.5, 3.0]] * 2),
+                             np.array([[0.0, 0.01, 0.1]] * 2), min_normal_force=0.2, cone=cone)
+
+    mu, new = np.array([0.5, 0.6, 0.7]), np.array([[0.2, 0.35, 0.1]] * 2)
+    base = build(mu)
+    assert base.degenerate.tolist() == [False, True]
+    shrunk, fresh = base.with_friction(new), build(new[0])
+    for name in ("G", "h", "C", "c"):
+        np.testing.assert_allclose(getattr(shrunk, name), getattr(fresh, name), atol=1e-15,
+                                   err_msg=name)
+    assert not np.any(shrunk.G[1]) and not np.any(shrunk.c[1])
+    assert shrunk.mu.dtype == float
+
+
+def test_the_rank_screen_is_per_sample_in_a_batch_of_small_grasps():
+    """Twelve planar pairs 4 cm apart (det A A' ~ 1e-5 each) and one pair whose contacts
+    coincide at (0.07, -0.02) m, where det A A' = 0 but rounds to +1.3e-18: the screen
+    det > 1e-12 prod(diag A A') (Hadamard) must compare each sample with its own diagonal,
+    or the batch's tiny product of diagonals lets the coincident pair through unflagged.
+    Its rank, by numpy's SVD, is 2 of 3 (Figure 5(b))."""
+    good = np.tile([[-0.02, 0.0], [0.02, 0.0]], (12, 1, 1))
+    pts = np.concatenate([good, np.tile([0.07, -0.02], (1, 2, 1))])
+    nrm = np.tile([[1.0, 0.1], [-1.0, 0.1]], (13, 1, 1))
+    problem = build_problem(pts, nrm, np.full(2, 0.5), np.tile([0.0, 1.0], (13, 1)),
+                            np.zeros((13, 1)))
+    A = np.zeros((13, 3, 4))
+    A[:, 0, [0, 2]] = A[:, 1, [1, 3]] = 1.0
+    A[:, 2] = np.stack([-pts[:, 0, 1], pts[:, 0, 0], -pts[:, 1, 1], pts[:, 1, 0]], axis=1)
+    rank = np.linalg.matrix_rank(A)
+    assert rank.tolist() == [3] * 12 + [2]
+    assert problem.degenerate is not None and problem.degenerate.tolist() == (rank < 3).tolist()
