@@ -155,3 +155,24 @@ def test_the_rank_screen_is_per_sample_in_a_batch_of_small_grasps():
     rank = np.linalg.matrix_rank(A)
     assert rank.tolist() == [3] * 12 + [2]
     assert problem.degenerate is not None and problem.degenerate.tolist() == (rank < 3).tolist()
+
+
+def test_a_large_consistent_load_is_not_called_inconsistent():
+    """Two spatial contacts, off the axes, loaded by forces they can make (f_1 + f_2 and
+    p_1 x f_1 + p_2 x f_2 of chosen forces of ~1e4 N, so consistent by construction): the
+    round-off left after projecting b on the balance rows is far below 1e-9 (1 + |b|), and
+    nothing is flagged (a tolerance that shrank with the load would flag it)."""
+    pts = np.array([[[-0.07, 0.03, 0.011], [0.09, -0.02, 0.05]]])
+    nrm = -pts / np.linalg.norm(pts, axis=-1, keepdims=True)
+    f = np.array([[3e3, -7e3, 9e3], [-2e3, 8e3, 6e3]])
+    force, moment = f.sum(axis=0)[None], np.cross(pts[0], f).sum(axis=0)[None]
+    prob = build_problem(pts, nrm, np.full(2, 0.5), force, moment, cone="pyramid")
+    assert prob.A.shape[1] == 5  # the moment about e12 was dropped as dependent
+    resid = np.linalg.norm(np.einsum("nmk,k->nm", prob.A, f.ravel()) - prob.b)
+    assert resid < 1e-9 and prob.infeasible_equalities.tolist() == [0.0]
+
+
+def test_the_pyramid_has_eight_facets_by_default():
+    prob = build_problem(PTS3, NRM3, np.full(3, 0.5), np.array([[0.0, 0.5, 3.0]]),
+                         np.array([[0.0, 0.01, 0.1]]), cone="pyramid")
+    assert prob.facets == 8 and prob.G.shape[1] == 3 * 8 + 3  # facets, then Eq. (15) rows
