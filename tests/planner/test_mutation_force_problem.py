@@ -176,3 +176,30 @@ def test_the_pyramid_has_eight_facets_by_default():
     prob = build_problem(PTS3, NRM3, np.full(3, 0.5), np.array([[0.0, 0.5, 3.0]]),
                          np.array([[0.0, 0.01, 0.1]]), cone="pyramid")
     assert prob.facets == 8 and prob.G.shape[1] == 3 * 8 + 3  # facets, then Eq. (15) rows
+
+
+def _error(*args, **kw):
+    with pytest.raises(ProblemError) as exc:
+        build_problem(*args, **kw)
+    return exc.value.field, exc.value.message
+
+
+def test_input_checks_name_the_field_and_the_problem():
+    pts, nrm = np.array([[[-0.1, 0.0], [0.1, 0.0]]]), np.array([[[1.0, 0.0], [-1.0, 0.0]]])
+    load = (np.full(2, 0.5), np.array([[0.0, 1.0]]), np.zeros((1, 1)))
+    assert _error(np.zeros((1, 2, 4)), np.ones((1, 2, 4)), *load) == (
+        "points", "must have shape (N, l, 2 or 3), got (1, 2, 4)")
+    assert _error(np.zeros((1, 0, 2)), np.zeros((1, 0, 2)), *load)[0] == "points"
+    assert _error(pts, nrm[:, :1], *load) == (
+        "normals", "must have the shape of points (1, 2, 2), got (1, 1, 2)")
+    field, message = _error(pts, nrm, np.full(3, 0.5), *load[1:])
+    assert field == "" and message.startswith("inputs do not match 1 samples of 2 contacts in 2D: ")
+    assert _error(pts, nrm, *load[:2], np.zeros((1, 2))) == ("moment", "needs 1 component(s) in 2D")
+    assert _error(np.pad(pts, ((0, 0), (0, 0), (0, 1))), np.pad(nrm, ((0, 0), (0, 0), (0, 1))),
+                  load[0], np.zeros((1, 3)), np.zeros((1, 1))) == (
+        "moment", "needs 3 component(s) in 3D")
+    assert _error(pts + [np.nan, 0.0], nrm, *load) == ("points", "must be finite")
+    # one palm is a valid (if rarely feasible) problem: Eqs. (29)-(30) with l = 1
+    one = build_problem(pts[:, :1], nrm[:, :1], np.full(1, 0.5), np.array([[1.0, 0.0]]),
+                        np.zeros((1, 1)))
+    assert one.n == 2 and one.contacts == 1
