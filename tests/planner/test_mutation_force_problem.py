@@ -203,3 +203,29 @@ def test_input_checks_name_the_field_and_the_problem():
     one = build_problem(pts[:, :1], nrm[:, :1], np.full(1, 0.5), np.array([[1.0, 0.0]]),
                         np.zeros((1, 1)))
     assert one.n == 2 and one.contacts == 1
+
+
+def test_more_input_checks_and_a_frictionless_palm_is_allowed():
+    pts, nrm = np.array([[[-0.1, 0.0], [0.1, 0.0]]]), np.array([[[1.0, 0.0], [-1.0, 0.0]]])
+    load = (np.array([[0.0, 1.0]]), np.zeros((1, 1)))
+    assert _error(pts, nrm * [[[0.0], [1.0]]], np.full(2, 0.5), *load) == (
+        "normals", "must not be zero")
+    assert _error(pts, nrm, np.array([0.5, -0.1]), *load) == (
+        "mu", "friction coefficients must not be negative")
+    assert _error(pts, nrm, np.full(2, 0.5), np.array([[np.inf, 1.0]]), load[1]) == (
+        "force", "must be finite")
+    assert build_problem(pts, nrm, np.zeros(2), *load).mu.tolist() == [[0.0, 0.0]]
+
+
+def test_the_balance_residual_of_an_inconsistent_sample_is_that_of_eqs_29_30():
+    """Two spatial palms on the x axis and a 1e-6 N m moment about it, which they cannot
+    make: forces meeting every other balance row, f_1 = f_2 = (0, 0, 1) N, still miss
+    Eq. (30) by 1e-6 N m (by hand), and residuals() says so."""
+    pts = np.array([[[-0.1, 0, 0], [0.1, 0, 0]]])
+    nrm = np.array([[[1.0, 0, 0], [-1.0, 0, 0]]])
+    prob = build_problem(pts, nrm, np.full(2, 0.5), np.array([[0, 0, 2.0]]),
+                         np.array([[1e-6, 0.0, 0.0]]), cone="pyramid")
+    x = np.array([[0.0, 0.0, 1.0, 0.0, 0.0, 1.0]])
+    assert np.abs(np.einsum("nmk,nk->nm", prob.A, x) - prob.b).max() < 1e-15
+    bal, _ = residuals(prob, x)
+    assert bal[0] == pytest.approx(1e-6, rel=1e-6)
