@@ -298,3 +298,33 @@ def test_ellipse_link_clearance_is_the_gap_to_its_support_point(psi0):
     centre = 0.5 * (a2 + a3) - u * (h + 0.005)  # the link's middle 5 mm beyond the support point
     got = reach.link_clearance(ELLIPSE, theta, arm, np.array([[*centre, po]]))
     assert got[0] == pytest.approx(0.005, abs=2e-5)
+
+
+def test_a_wrist_inside_the_inner_circle_is_taken_out_to_it_and_flagged():
+    """Links of 0.25 and 0.15 m reach no closer to the base than 0.10 m. A disc placed so
+    that the wrist W = E - l3 n would sit 0.05 m from the base (palm facing +x, d = 0):
+    margin 0.05 - 0.10 = -0.05 m (the inner edge of the annulus, by hand), and the wrist
+    used is on the same ray at 0.10 m + 1e-9, with finite joint angles."""
+    arm = arms.ArmParams(base=(0.0, 0.0), lengths=(0.25, 0.15, 0.093))
+    n, R, l3 = 3, DISC.radius, 0.093
+    pose = (np.tile([0.05 + R + l3, 0.0, 0.0], (n, 1)), np.zeros((n, 3)), np.zeros((n, 3)))
+    phi = (np.zeros(n), np.zeros(n), np.zeros(n))
+    m = reach.arm_motion(DISC, arm, -1, G, pose, phi, np.tile([1.0, 0.0], (n, 1)))
+    np.testing.assert_allclose(m.reach_margin, -0.05, atol=1e-12)
+    assert np.all(np.isfinite(m.theta))
+    E, nn, _, ph = arms.palm_frame(m.theta.T, arm.as_dict())
+    W = np.column_stack(E) - l3 * np.column_stack(nn)
+    np.testing.assert_allclose(W, np.tile([0.10 + 1e-9, 0.0], (n, 1)), atol=1e-12)
+    np.testing.assert_allclose(ph, 0.0, atol=1e-12)
+
+
+def test_arm_checks_report_the_reach_first_when_violations_coincide():
+    """Arm 1 out of reach and hitting the object at the same first sample: the sample's code
+    and the first violation are both the reach (the order unreachable > collision), not
+    whichever name sorts first."""
+    n = 3
+    m1 = _motions(n, reach_margin=np.array([-0.02, 0.1, 0.1]),
+                  link_clearance=np.array([-0.01, 0.1, 0.1]))
+    status, first = reach.arm_checks([m1, _motions(n)], RobotsModel(), np.arange(n) * 0.5)
+    assert status.tolist() == ["unreachable", "", ""]
+    assert first[:4] == (0, 0, "arm 1 reach", pytest.approx(0.02))
