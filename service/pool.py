@@ -63,6 +63,11 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 
+def process_name(pool: str) -> str:
+    """Return the OS name of ``pool``'s solver processes (``ps``, ``top``; at most 15 bytes)."""
+    return f"rc-solver-{pool}"[:15]
+
+
 class QueueFull(Exception):
     """The pool's queue is full."""
 
@@ -84,7 +89,8 @@ class Worker:
         _ensure_forkserver()
         self.conn, child = _CTX.Pipe(duplex=True)
         self.proc = _CTX.Process(target=worker_entry.main,
-                                 args=(child, nice, memory_bytes, part_bytes),
+                                 args=(child, nice, memory_bytes, part_bytes,
+                                       process_name(pool)),
                                  name=f"rolling-contacts-solver-{pool}", daemon=True)
         self.proc.start()
         child.close()

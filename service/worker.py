@@ -54,6 +54,7 @@ from planner.errors import PlannerError
 from service.errors import planner_error_fields
 
 _PR_SET_PDEATHSIG = 1
+_PR_SET_NAME = 15
 INLINE_BYTES = 256 * 1024
 """Bodies up to this size [bytes] travel in the pipe message; larger ones in the reply buffer."""
 PART_BYTES = 512 * 1024
@@ -232,6 +233,15 @@ def _die_with_parent() -> None:
             pass
 
 
+def _set_process_name(name: str) -> None:
+    """Linux: name this process (``/proc/PID/comm``), so its pool shows in ``ps`` and ``top``."""
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_NAME, name.encode()[:15], 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover - no prctl
+            pass
+
+
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters
 TRIM_BYTES = 32 * 1024 * 1024
 """Freed heap memory a solver process keeps for the next request [bytes] (glibc)."""
@@ -256,9 +266,15 @@ def _keep_freed_memory() -> None:
         pass
 
 
-def main(conn: Connection, nice: int, memory_bytes: int, part_bytes: int = PART_BYTES) -> None:
-    """Serve jobs from ``conn`` until the server closes it (or kills this process)."""
+def main(conn: Connection, nice: int, memory_bytes: int, part_bytes: int = PART_BYTES,
+         name: str = "") -> None:
+    """Serve jobs from ``conn`` until the server closes it (or kills this process).
+
+    ``name`` (at most 15 bytes) is the process name ``ps``, ``top`` and the kernel show.
+    """
     _die_with_parent()
+    if name:
+        _set_process_name(name)
     _keep_freed_memory()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the server, which stops us
     signal.signal(signal.SIGTERM, signal.SIG_DFL)

@@ -41,7 +41,7 @@ from planner.encoding import (
 )
 from planner.models import Plan, dump_plan_json
 from service.app import shut_down
-from service.pool import read_reply
+from service.pool import process_name, read_reply
 from service.routes.examples import HOLD, PAPER_PLAN
 from service.worker import INLINE_BYTES, PART_BYTES, ReplySink, reply_buffer
 from tests.conftest import LIVE_SERVER_GROUP
@@ -217,11 +217,11 @@ def _server_process(url: str) -> psutil.Process:
 
 
 def _small_worker(server: psutil.Process) -> psutil.Process:
-    """The small pool's solver process (nice 0) of a one-worker-per-pool server."""
+    """The small pool's solver process (by its process name) of a one-worker-per-pool server."""
     for fs in server.children():
         if "forkserver" in " ".join(fs.cmdline()):
             for p in fs.children():
-                if p.status() != psutil.STATUS_ZOMBIE and p.nice() < 10:
+                if p.status() != psutil.STATUS_ZOMBIE and p.name() == process_name("small"):
                     return p
     raise AssertionError("no small solver process")
 

@@ -22,6 +22,7 @@ import pytest
 from tests_service_helpers import serve
 
 from service.errors import ErrorResponse
+from service.pool import process_name
 from service.routes.examples import HOLD, PAPER_PLAN
 
 pytestmark = pytest.mark.xdist_group("service-server")  # one server per module
@@ -54,7 +55,7 @@ def _idle_pools(request):
 
 
 def _workers(server_proc: psutil.Process) -> dict[str, list[psutil.Process]]:
-    """The solver processes by pool: the large pool's run at nice 10."""
+    """The solver processes by pool, by their process names."""
     out: dict[str, list[psutil.Process]] = {"small": [], "large": []}
     for fs in server_proc.children():  # the workers are the children of the forkserver
         if "forkserver" not in " ".join(fs.cmdline()):
@@ -62,7 +63,7 @@ def _workers(server_proc: psutil.Process) -> dict[str, list[psutil.Process]]:
         for p in fs.children():
             try:
                 if p.status() != psutil.STATUS_ZOMBIE:
-                    out["large" if p.nice() >= 10 else "small"].append(p)
+                    out["large" if p.name() == process_name("large") else "small"].append(p)
             except psutil.NoSuchProcess:
                 continue
     return out
@@ -108,7 +109,9 @@ def _post_in_thread(url: str, body: dict, timeout: float = 60, client=None) -> d
 def test_504_kills_the_solver_and_the_server_returns_to_idle(server):
     url, proc, _ = server
     threads0, rss0, _ = _idle_figures(proc)
-    [old] = _workers(proc)["large"]
+    workers = _workers(proc)
+    [old], [small] = workers["large"], workers["small"]
+    assert old.nice() == min(19, small.nice() + 10)  # the large pool runs at lower priority
     r = httpx.post(f"{url}/v1/plans", json=SLOW, timeout=60)
     assert r.status_code == 504 and r.json()["error"]["code"] == "solver_time_limit"
     assert not old.is_running() or old.status() == psutil.STATUS_ZOMBIE  # gone before the 504
