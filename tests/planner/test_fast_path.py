@@ -1,4 +1,5 @@
-"""The circle's fast path in ``planner.plan`` equals the general allocation to 1e-12.
+"""The circle's fast path in ``planner.plan`` equals the general allocation to 1e-12,
+relative to the load (1 + max |f_r| [N]).
 
 On a circle whose contact plan is exact, ``planner.plan`` on ``closed-form`` reads
 the forces off the contact plan (f_i = F_i n_i, Figure 6) instead of building and
@@ -11,7 +12,7 @@ import copy
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import planner
@@ -30,6 +31,13 @@ def _general(req: PlanRequest) -> Plan:
 
 
 def _assert_same(fast: Plan, general: Plan) -> None:
+    """Every column equal to TOL relative to the load: the two paths round differently.
+
+    Hypothesis found a fast grasp (2 kg, period 0.5 s, f_r up to about 36 N) with f_cc^d =
+    0.25 N where the fast path's f_cc was 1.35e-12 N below the general one's: 4e-14 of the
+    load, which an absolute 1e-12 N could not allow for.
+    """
+    scale = 1.0 + float(np.abs(general.array("resultant_force")).max())  # [N]
     assert fast.status == general.status
     assert fast.solver.statuses == general.solver.statuses
     assert list(fast.sample_status) == list(general.sample_status)
@@ -40,11 +48,11 @@ def _assert_same(fast: Plan, general: Plan) -> None:
         if not isinstance(a, np.ndarray):
             continue
         if a.dtype.kind == "f":
-            np.testing.assert_allclose(a, b, rtol=TOL, atol=TOL, err_msg=name)
+            np.testing.assert_allclose(a, b, rtol=TOL, atol=TOL * scale, err_msg=name)
         else:
             np.testing.assert_array_equal(a, b, err_msg=name)
     for name in ("max_balance_residual", "max_cone_violation"):
-        assert abs(getattr(fast.solver, name) - getattr(general.solver, name)) < TOL
+        assert abs(getattr(fast.solver, name) - getattr(general.solver, name)) < TOL * scale
 
 
 def test_paper_plan_takes_the_fast_path_and_equals_the_general_one(paper_request):
@@ -79,6 +87,8 @@ def test_other_shapes_and_inexact_samples_take_the_general_path(paper_request):
     moment=st.sampled_from([0.0, 0.0, 0.02]), arms=st.booleans(),
     gravity=st.sampled_from([[0.0, -9.81], [0.0, 0.0], [1.0, -5.0]]),
 )
+@example(radius=0.125, mass=2.0, mu=1.0, fcc=0.25, amplitude=0.1953125, period=0.5, y=0.25,
+         wx=0.0, wy=0.0, moment=0.0, arms=False, gravity=[0.0, -9.81])  # see _assert_same
 def test_property_fast_path_equals_general_path(paper_request, radius, mass, mu, fcc, amplitude,
                                                period, y, wx, wy, moment, arms, gravity):
     r = copy.deepcopy(paper_request)
