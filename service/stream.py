@@ -101,13 +101,13 @@ class StreamedReply(Response):
         if pump.done() and not pump.cancelled() and pump.exception() is None:
             # the body is whole (the server holds the buffer's descriptor); a process that died
             # after its last part is replaced, not handed to the next request
-            await self._finish_worker(healthy=self._alive())
+            await self._finish_worker(healthy=self.worker.alive())
             return
         pump.cancel()
         with contextlib.suppress(BaseException):
             await pump
         failure = None if pump.cancelled() else pump.exception()
-        healthy = (self.ended or isinstance(failure, StreamAborted)) and self._alive()
+        healthy = (self.ended or isinstance(failure, StreamAborted)) and self.worker.alive()
         pid = self.worker.pid
         if timed_out:
             log.error("time limit of %g s reached while streaming a %s (%d bytes sent); "
@@ -160,13 +160,6 @@ class StreamedReply(Response):
                       self.job, *rest)
             raise StreamAborted(f"internal error ({rest[0]})")
         raise StreamAborted(f"the solver process answered {kind!r} mid-stream: {rest}")
-
-    def _alive(self) -> bool:
-        """Whether the worker still runs (:meth:`service.pool.Worker.alive`).
-
-        After its last part a worker sends nothing until its next job.
-        """
-        return self.worker.alive()
 
     async def _finish_worker(self, healthy: bool) -> None:
         """Release a worker that is idle; kill and replace one that may still run."""

@@ -224,22 +224,23 @@ def write_reply(fd: int, body: bytes) -> None:
         done += os.pwrite(fd, view[done:], done)
 
 
-def _die_with_parent() -> None:
-    """Linux: get SIGKILL when the server process dies, so no solve outlives it."""
+def _prctl(option: int, *args: object) -> None:
+    """Linux: ``prctl(option, *args)`` on this process; elsewhere nothing."""
     if sys.platform.startswith("linux"):
         try:
-            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+            ctypes.CDLL(None, use_errno=True).prctl(option, *args)
         except (OSError, AttributeError):  # pragma: no cover - no prctl
             pass
+
+
+def _die_with_parent() -> None:
+    """Linux: get SIGKILL when the server process dies, so no solve outlives it."""
+    _prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
 def _set_process_name(name: str) -> None:
     """Linux: name this process (``/proc/PID/comm``), so its pool shows in ``ps`` and ``top``."""
-    if sys.platform.startswith("linux"):
-        try:
-            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_NAME, name.encode()[:15], 0, 0, 0)
-        except (OSError, AttributeError):  # pragma: no cover - no prctl
-            pass
+    _prctl(_PR_SET_NAME, name.encode()[:15], 0, 0, 0)
 
 
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters
