@@ -19,6 +19,20 @@ import httpx
 BIN = Path(sys.executable).parent
 
 
+def gone(proc) -> bool:
+    """Whether a ``psutil.Process`` has exited: no longer running, a zombie, or already reaped.
+
+    Asking ``status()`` after ``is_running()`` races the parent reaping the process in between,
+    so a reaped process (``NoSuchProcess``) counts as gone.
+    """
+    import psutil
+
+    try:
+        return not proc.is_running() or proc.status() == psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return True
+
+
 def free_port() -> int:
     """A free TCP port on the loopback interface."""
     with socket.socket() as s:

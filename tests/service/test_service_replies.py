@@ -45,6 +45,7 @@ from service.pool import process_name, read_reply
 from service.routes.examples import HOLD, PAPER_PLAN
 from service.worker import INLINE_BYTES, PART_BYTES, ReplySink, reply_buffer
 from tests.conftest import LIVE_SERVER_GROUP
+from tests.live_server import gone
 
 pytestmark = pytest.mark.xdist_group(LIVE_SERVER_GROUP)
 
@@ -333,8 +334,7 @@ def test_client_leaving_mid_stream_gets_its_worker_killed(live_server):
     worker = _small_worker(server)
     with _stalled(live_server, worker) as (s, _):
         s.close()  # the client goes away while the worker is still writing the reply
-        _wait(lambda: not worker.is_running() or worker.status() == psutil.STATUS_ZOMBIE,
-              "the abandoned stream's solver process killed")
+        _wait(lambda: gone(worker), "the abandoned stream's solver process killed")
     _wait(lambda: _pools(live_server)["small"] == {"workers": 1, "busy": 0, "queued": 0},
           "replacement worker ready")
     assert _small_worker(server).pid != worker.pid
@@ -385,8 +385,7 @@ def test_idle_worker_killed_from_outside_is_replaced_not_handed_to_the_next_requ
     server = _server_process(live_server)
     worker = _small_worker(server)
     worker.send_signal(signal.SIGKILL)
-    _wait(lambda: not worker.is_running() or worker.status() == psutil.STATUS_ZOMBIE,
-          "the idle solver process gone")
+    _wait(lambda: gone(worker), "the idle solver process gone")
     r = httpx.post(f"{live_server}/v1/allocations", timeout=60, json=HOLD)
     assert r.status_code == 200, r.text
     assert _small_worker(server).pid != worker.pid

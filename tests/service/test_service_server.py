@@ -24,6 +24,7 @@ from tests_service_helpers import serve
 from service.errors import ErrorResponse
 from service.pool import process_name
 from service.routes.examples import HOLD, PAPER_PLAN
+from tests.live_server import gone
 
 pytestmark = pytest.mark.xdist_group("service-server")  # one server per module
 
@@ -114,7 +115,7 @@ def test_504_kills_the_solver_and_the_server_returns_to_idle(server):
     assert old.nice() == min(19, small.nice() + 10)  # the large pool runs at lower priority
     r = httpx.post(f"{url}/v1/plans", json=SLOW, timeout=60)
     assert r.status_code == 504 and r.json()["error"]["code"] == "solver_time_limit"
-    assert not old.is_running() or old.status() == psutil.STATUS_ZOMBIE  # gone before the 504
+    assert gone(old)  # gone before the 504
     _wait(lambda: _pools(url)["large"]["busy"] == 0, "replacement worker ready")
     [new] = _workers(proc)["large"]
     assert new.pid != old.pid
@@ -129,8 +130,7 @@ def test_abandoned_request_stops_its_work(server):
     [old] = _workers(proc)["large"]
     with pytest.raises(httpx.ReadTimeout):  # the client gives up and closes the connection
         httpx.post(f"{url}/v1/plans", json=SLOW, timeout=0.5)
-    _wait(lambda: not old.is_running() or old.status() == psutil.STATUS_ZOMBIE,
-          "the abandoned solve's process killed")
+    _wait(lambda: gone(old), "the abandoned solve's process killed")
     _wait(lambda: _pools(url)["large"] == {"workers": 1, "busy": 0, "queued": 0},
           "replacement worker ready")
     _, _, cpu = _idle_figures(proc)
