@@ -94,7 +94,11 @@ def cmd_simulate(args) -> int:
                                 "or .gif")
         if not (args.animation_fps > 0 and math.isfinite(args.animation_fps)):
             raise ScenarioError("animation_fps", f"{args.animation_fps}: must be positive")
-        result = run(sc, source, progress=not args.no_progress)
+        try:
+            result = run(sc, source, progress=not args.no_progress)
+        finally:
+            if isinstance(source, HttpPlanSource):
+                source.close()
     except PlannerError as exc:
         return _fail(exc)
     paths = write_outputs(result, args.output, figures=args.figures,

@@ -7,7 +7,7 @@ HTTP source talks to the service (``POST {url}/v1/plans``) with the same JSON.
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import Any, Protocol, Self
 
 import numpy as np
 
@@ -39,32 +39,59 @@ class InProcessPlanSource:
 
 
 class HttpPlanSource:
-    """POSTs the request to ``{url}/v1/plans`` and parses the reply into ``planner.models.Plan``."""
+    """POSTs the request to ``{url}/v1/plans`` and parses the reply into ``planner.models.Plan``.
+
+    One ``httpx.Client`` serves every request of the source, so consecutive plans reuse the
+    keep-alive connection (and httpx builds its TLS context once, not per request). Pass
+    ``client`` to use your own (its transport, proxies, auth); the source then never closes it.
+    Use the source as a context manager, or call :meth:`close`, to close the one it made.
+    """
 
     def __init__(self, url: str, timeout: float = 120.0, client=None):
         self.url = url.rstrip("/")
         self.timeout = timeout
         self.client = client
+        self._own = None  # the client this source made, on first use
+
+    def _client(self):
+        if self.client is not None:
+            return self.client
+        if self._own is None:
+            import httpx
+
+            self._own = httpx.Client(timeout=self.timeout)
+        return self._own
+
+    def close(self) -> None:
+        """Close the HTTP client this source made (never one passed in)."""
+        if self._own is not None:
+            self._own.close()
+            self._own = None
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def get_plan(self, request: dict[str, Any]):
         import httpx
+        from pydantic import ValidationError
 
         from planner.models import Plan
 
         try:
-            if self.client is not None:
-                r = self.client.post(f"{self.url}/v1/plans", json=request, timeout=self.timeout)
-            else:
-                r = httpx.post(f"{self.url}/v1/plans", json=request, timeout=self.timeout)
+            r = self._client().post(f"{self.url}/v1/plans", json=request, timeout=self.timeout)
         except httpx.HTTPError as exc:
             raise PlanSourceError(f"POST {self.url}/v1/plans failed: {exc}") from exc
         if r.status_code != 200:
             raise PlanSourceError(f"POST {self.url}/v1/plans: HTTP {r.status_code}: {r.text[:500]}")
-        body = r.json()
+        try:
+            body = r.json()
+        except ValueError as exc:
+            raise PlanSourceError(f"reply is not JSON: {exc}") from exc
         if isinstance(body, dict) and "plan" in body and "t" not in body:
             body = body["plan"]
-        from pydantic import ValidationError
-
         try:
             return Plan.model_validate(body)
         except ValidationError as exc:

@@ -20,8 +20,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-import httpx
 import websocket
+
+from tests.live_server import http_get
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or "/usr/bin/chromium"
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -56,7 +57,7 @@ class Chromium:
             port = self._devtools_port(timeout)
             deadline = time.monotonic() + timeout
             while True:
-                pages = [p for p in httpx.get(f"http://127.0.0.1:{port}/json/list").json()
+                pages = [p for p in http_get(f"http://127.0.0.1:{port}/json/list").json()
                          if p.get("type") == "page"]
                 if pages or time.monotonic() > deadline:
                     break

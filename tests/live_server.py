@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import socket
+import ssl
 import subprocess
 import sys
 import tempfile
@@ -17,6 +18,21 @@ from pathlib import Path
 import httpx
 
 BIN = Path(sys.executable).parent
+
+# One TLS context for every request the tests send. A module-level ``httpx.get``/``post``
+# builds a fresh one per call and loads the CA bundle into it (about 30 ms of CPU), although
+# the servers here are plain HTTP on loopback; ``trust_env=False`` keeps proxy variables away.
+_TLS = ssl.create_default_context()
+
+
+def http_get(url: str, **kwargs) -> httpx.Response:
+    """``httpx.get`` on a new connection, without building a TLS context each time."""
+    return httpx.get(url, verify=_TLS, trust_env=False, **kwargs)
+
+
+def http_post(url: str, **kwargs) -> httpx.Response:
+    """``httpx.post`` on a new connection, without building a TLS context each time."""
+    return httpx.post(url, verify=_TLS, trust_env=False, **kwargs)
 
 
 def gone(proc) -> bool:
@@ -60,7 +76,7 @@ def serve(env: dict[str, str] | None = None, workers: int = 1, log_level: str = 
         for _ in range(1200):  # bounded wait for start-up (not a timing assertion)
             assert proc.poll() is None, f"server exited: {log.read_text()[-3000:]}"
             try:
-                if httpx.get(f"{url}/readyz", timeout=5).status_code == 200:
+                if http_get(f"{url}/readyz", timeout=5).status_code == 200:
                     break
             except httpx.HTTPError:
                 pass

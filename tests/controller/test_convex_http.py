@@ -11,6 +11,7 @@ import copy
 import json
 
 import numpy as np
+import psutil
 import pytest
 
 from controller.plan_source import HttpPlanSource, InProcessPlanSource
@@ -46,8 +47,26 @@ def test_ellipse_simulated_over_http_matches_in_process(server, tmp_path, capsys
     assert metrics["max_constraint_drift_m"] < 1e-9
 
     sc = from_dict(_scenario())
-    over_http = run(sc, HttpPlanSource(server), progress=False)
+    with HttpPlanSource(server) as source:
+        over_http = run(sc, source, progress=False)
     in_process = run(sc, InProcessPlanSource(), progress=False)
     assert over_http.plant.system.ball.shape is not None
     for key, value in in_process.traj.items():
         np.testing.assert_allclose(over_http.traj[key], value, rtol=0, atol=1e-9, err_msg=key)
+
+
+def _connections_to(url: str) -> list:
+    port = int(url.rsplit(":", 1)[1])
+    return {c.laddr for c in psutil.Process().net_connections(kind="tcp")
+            if c.raddr and c.raddr.port == port and c.status == psutil.CONN_ESTABLISHED}
+
+
+def test_http_plan_source_reuses_one_connection_and_closes_it(server):
+    """Consecutive plans from one source go over one keep-alive connection; close() ends it."""
+    req = _scenario()["request"]
+    before = _connections_to(server)  # other tests' clients may hold some
+    with HttpPlanSource(server) as source:
+        plans = [source.get_plan(req), source.get_plan(req)]
+        [mine] = _connections_to(server) - before
+    assert mine not in _connections_to(server)
+    np.testing.assert_array_equal(plans[0].array("phi1"), plans[1].array("phi1"))

@@ -97,3 +97,12 @@ def test_http_plan_source_parses_a_real_plan():
         lambda request: httpx.Response(200, json=body)))
     got = ps.HttpPlanSource("http://svc", client=client).get_plan(req)
     np.testing.assert_array_equal(ps.plan_arrays(got)["phi1"], ps.plan_arrays(plan)["phi1"])
+
+
+def test_http_plan_source_names_a_reply_that_is_not_json_and_leaves_a_given_client_open():
+    client = httpx.Client(transport=httpx.MockTransport(
+        lambda request: httpx.Response(200, content=b"<html>proxy error</html>")))
+    with (ps.HttpPlanSource("http://svc", client=client) as src,
+          pytest.raises(ps.PlanSourceError, match="reply is not JSON")):
+        src.get_plan(_short_request())
+    assert not client.is_closed  # the caller's client is the caller's to close

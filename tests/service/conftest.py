@@ -7,21 +7,11 @@ from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
+from tests_service_helpers import make_app
 
-from service.app import create_app, shut_down, warm_up
-from service.settings import Settings
+from service.app import shut_down
 
 ROOT = Path(__file__).resolve().parents[2]
-
-# Small enough that generated trajectories stay cheap, large enough for the paper at 100 Hz.
-TEST_SETTINGS = {"max_samples": 1001, "max_body_bytes": 1_000_000, "solver_time_limit_s": 60.0}
-
-
-def make_app(**overrides):
-    """An app with the test settings and its solver pools started (shut it down after)."""
-    app = create_app(Settings(**{**TEST_SETTINGS, **overrides}))
-    warm_up(app)
-    return app
 
 
 # Session scope: one app (and its solver pools) per worker for the modules that only send

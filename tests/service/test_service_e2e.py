@@ -8,13 +8,13 @@ matches the in-process one.
 
 from __future__ import annotations
 
-import httpx
 import numpy as np
 import pytest
 
 import planner
 from planner.cli import main
 from planner.models import Plan
+from tests.live_server import http_post
 
 pytestmark = pytest.mark.xdist_group("live-server")  # one server (tests/conftest.py)
 
@@ -29,7 +29,7 @@ def server(live_server):
 
 
 def test_paper_plan_same_physics_as_in_process(server, paper_request):
-    r = httpx.post(f"{server}/v1/plans", json=paper_request, timeout=60)
+    r = http_post(f"{server}/v1/plans", json=paper_request, timeout=60)
     assert r.status_code == 200, r.text[:500]
     got = Plan.model_validate_json(r.content)
     ref = planner.plan(paper_request)
@@ -54,7 +54,7 @@ def test_paper_plan_same_physics_as_in_process(server, paper_request):
     (b'{"friction', 422, "malformed_json"),
 ])
 def test_bad_inputs_get_4xx_with_a_message(server, body, status, code):
-    r = httpx.post(f"{server}/v1/plans", content=body,
+    r = http_post(f"{server}/v1/plans", content=body,
                    headers={"content-type": "application/json"}, timeout=30)
     assert r.status_code == status, r.text
     err = r.json()["error"]
@@ -63,7 +63,7 @@ def test_bad_inputs_get_4xx_with_a_message(server, body, status, code):
 
 def test_body_too_large_on_the_wire(server):
     body = b'{"backend": "' + b"x" * (9 * 1024 * 1024) + b'"}'
-    r = httpx.post(f"{server}/v1/plans", content=body,
+    r = http_post(f"{server}/v1/plans", content=body,
                    headers={"content-type": "application/json"}, timeout=30)
     assert r.status_code == 413 and r.json()["error"]["code"] == "body_too_large"
 
@@ -89,7 +89,8 @@ def test_simulation_driven_over_http_matches_in_process(server, tmp_path, capsys
     from controller.simulate import preset, run
 
     sc = replace(preset("paper"), duration=0.2)
-    over_http = run(sc, HttpPlanSource(server), progress=False)
+    with HttpPlanSource(server) as source:
+        over_http = run(sc, source, progress=False)
     in_process = run(sc, InProcessPlanSource(), progress=False)
     for key, value in in_process.traj.items():
         np.testing.assert_allclose(over_http.traj[key], value, rtol=0, atol=1e-9, err_msg=key)

@@ -10,8 +10,8 @@ import time
 import httpx
 import numpy as np
 import pytest
-from conftest import make_app
 from fastapi import Request
+from tests_service_helpers import make_app
 
 import planner
 from planner.backends import available_backends

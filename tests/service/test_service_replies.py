@@ -23,7 +23,6 @@ import time
 from urllib.parse import urlsplit
 
 import h11
-import httpx
 import numpy as np
 import psutil
 import pytest
@@ -45,7 +44,7 @@ from service.pool import process_name, read_reply
 from service.routes.examples import HOLD, PAPER_PLAN
 from service.worker import INLINE_BYTES, PART_BYTES, ReplySink, reply_buffer
 from tests.conftest import LIVE_SERVER_GROUP
-from tests.live_server import gone
+from tests.live_server import gone, http_get, http_post
 
 pytestmark = pytest.mark.xdist_group(LIVE_SERVER_GROUP)
 
@@ -228,7 +227,7 @@ def _small_worker(server: psutil.Process) -> psutil.Process:
 
 
 def _pools(url: str) -> dict:
-    return httpx.get(f"{url}/readyz", timeout=10).json()["pools"]
+    return http_get(f"{url}/readyz", timeout=10).json()["pools"]
 
 
 def _wait(predicate, what: str, tries: int = 600):
@@ -325,7 +324,7 @@ def test_worker_killed_mid_stream_is_an_error_for_the_client(live_server):
     _wait(lambda: _pools(live_server)["small"] == {"workers": 1, "busy": 0, "queued": 0},
           "replacement worker ready")
     assert _small_worker(server).pid != worker.pid
-    r = httpx.post(f"{live_server}/v1/plans", json=LONG, timeout=60)  # and it serves again
+    r = http_post(f"{live_server}/v1/plans", json=LONG, timeout=60)  # and it serves again
     assert r.status_code == 200 and Plan.model_validate_json(r.content).status.value == "optimal"
 
 
@@ -376,7 +375,7 @@ def test_worker_dying_after_its_last_part_is_replaced_and_the_reply_is_whole(liv
     assert b"transfer-encoding: chunked" in head.lower() and len(chunked) > 9_000_000
     # the next request finds a live worker: replaced when the stream ended, or, if the
     # server had sent the whole body into its buffers before the kill, when next taken
-    assert httpx.post(f"{live_server}/v1/allocations", timeout=60, json=HOLD).status_code == 200
+    assert http_post(f"{live_server}/v1/allocations", timeout=60, json=HOLD).status_code == 200
     assert _small_worker(server).pid != worker.pid
 
 
@@ -386,7 +385,7 @@ def test_idle_worker_killed_from_outside_is_replaced_not_handed_to_the_next_requ
     worker = _small_worker(server)
     worker.send_signal(signal.SIGKILL)
     _wait(lambda: gone(worker), "the idle solver process gone")
-    r = httpx.post(f"{live_server}/v1/allocations", timeout=60, json=HOLD)
+    r = http_post(f"{live_server}/v1/allocations", timeout=60, json=HOLD)
     assert r.status_code == 200, r.text
     assert _small_worker(server).pid != worker.pid
     _wait(lambda: _pools(live_server)["small"] == {"workers": 1, "busy": 0, "queued": 0},
@@ -395,7 +394,7 @@ def test_idle_worker_killed_from_outside_is_replaced_not_handed_to_the_next_requ
 
 def test_chunked_reply_on_the_wire_decodes_as_gzip(live_server, reference):
     """Real HTTP: a chunked, gzip-encoded stream that httpx decodes to the in-process bytes."""
-    r = httpx.post(f"{live_server}/v1/plans", json=LONG, timeout=60,
+    r = http_post(f"{live_server}/v1/plans", json=LONG, timeout=60,
                    headers={"Accept": MEDIA_TYPES["npz"], "Accept-Encoding": "gzip"})
     assert r.status_code == 200
     assert r.headers["transfer-encoding"] == "chunked" and r.headers["content-encoding"] == "gzip"

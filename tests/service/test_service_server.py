@@ -24,7 +24,7 @@ from tests_service_helpers import serve
 from service.errors import ErrorResponse
 from service.pool import process_name
 from service.routes.examples import HOLD, PAPER_PLAN
-from tests.live_server import gone
+from tests.live_server import gone, http_get, http_post
 
 pytestmark = pytest.mark.xdist_group("service-server")  # one server per module
 
@@ -71,7 +71,7 @@ def _workers(server_proc: psutil.Process) -> dict[str, list[psutil.Process]]:
 
 
 def _pools(url: str) -> dict:
-    return httpx.get(f"{url}/readyz", timeout=10).json()["pools"]
+    return http_get(f"{url}/readyz", timeout=10).json()["pools"]
 
 
 def _wait(predicate, what: str, tries: int = 600):
@@ -98,7 +98,8 @@ def _post_in_thread(url: str, body: dict, timeout: float = 60, client=None) -> d
 
     def go():
         try:
-            out["r"] = (client or httpx).post(f"{url}/v1/plans", json=body, timeout=timeout)
+            out["r"] = (client.post if client else http_post)(f"{url}/v1/plans", json=body,
+                                                               timeout=timeout)
         except httpx.HTTPError as exc:
             out["exc"] = exc
 
@@ -113,7 +114,7 @@ def test_504_kills_the_solver_and_the_server_returns_to_idle(server):
     workers = _workers(proc)
     [old], [small] = workers["large"], workers["small"]
     assert old.nice() == min(19, small.nice() + 10)  # the large pool runs at lower priority
-    r = httpx.post(f"{url}/v1/plans", json=SLOW, timeout=60)
+    r = http_post(f"{url}/v1/plans", json=SLOW, timeout=60)
     assert r.status_code == 504 and r.json()["error"]["code"] == "solver_time_limit"
     assert gone(old)  # gone before the 504
     _wait(lambda: _pools(url)["large"]["busy"] == 0, "replacement worker ready")
@@ -129,7 +130,7 @@ def test_abandoned_request_stops_its_work(server):
     url, proc, _ = server
     [old] = _workers(proc)["large"]
     with pytest.raises(httpx.ReadTimeout):  # the client gives up and closes the connection
-        httpx.post(f"{url}/v1/plans", json=SLOW, timeout=0.5)
+        http_post(f"{url}/v1/plans", json=SLOW, timeout=0.5)
     _wait(lambda: gone(old), "the abandoned solve's process killed")
     _wait(lambda: _pools(url)["large"] == {"workers": 1, "busy": 0, "queued": 0},
           "replacement worker ready")
@@ -143,13 +144,13 @@ def test_full_queue_is_503_and_small_requests_still_run(server):
     _wait(lambda: _pools(url)["large"]["busy"] == 1, "first large request running")
     second = _post_in_thread(url, SLOW)
     _wait(lambda: _pools(url)["large"]["queued"] == 1, "second large request queued")
-    r = httpx.post(f"{url}/v1/plans", json=SLOW, timeout=60)
+    r = http_post(f"{url}/v1/plans", json=SLOW, timeout=60)
     assert r.status_code == 503, r.text
     assert r.json()["error"]["code"] == "overloaded" and int(r.headers["retry-after"]) >= 1
     assert "ROLLING_CONTACTS_LARGE_QUEUE" in r.json()["error"]["message"]
     # small requests have their own process: answered while the large pool is saturated
     for _ in range(5):
-        assert httpx.post(f"{url}/v1/allocations", json=HOLD, timeout=60).status_code == 200
+        assert http_post(f"{url}/v1/allocations", json=HOLD, timeout=60).status_code == 200
     assert _pools(url)["large"]["queued"] == 1
     for job in (first, second):
         job["thread"].join(120)
@@ -235,15 +236,15 @@ def test_stalled_body_gets_408(server):
 
 def test_request_id_on_every_response_and_in_the_log(server):
     url, _, log = server
-    r = httpx.get(f"{url}/v2/nothing", headers={"X-Request-ID": "issue9-test-42"}, timeout=10)
+    r = http_get(f"{url}/v2/nothing", headers={"X-Request-ID": "issue9-test-42"}, timeout=10)
     assert r.status_code == 404 and r.headers["x-request-id"] == "issue9-test-42"
     for path in ("/healthz", "/readyz", "/v1/backends", "/openapi.json", "/docs"):
-        r = httpx.get(f"{url}{path}", timeout=10)
+        r = http_get(f"{url}{path}", timeout=10)
         assert len(r.headers["x-request-id"]) == 32  # generated
         assert r.headers["x-content-type-options"] == "nosniff"
         assert r.headers["x-frame-options"] == "DENY"
         assert "frame-ancestors 'none'" in r.headers["content-security-policy"]
-    bad = httpx.get(f"{url}/healthz", headers={"X-Request-ID": "no spaces; " + "x" * 100})
+    bad = http_get(f"{url}/healthz", headers={"X-Request-ID": "no spaces; " + "x" * 100})
     assert bad.headers["x-request-id"] != "no spaces; " + "x" * 100
     _wait(lambda: "[issue9-test-42]" in log.read_text(), "request id in the log")
     line = next(x for x in log.read_text().splitlines() if "[issue9-test-42]" in x)

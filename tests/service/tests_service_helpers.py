@@ -7,6 +7,17 @@ import os
 from service.app import create_app, warm_up
 from service.settings import Settings
 
+# Small enough that generated trajectories stay cheap, large enough for the paper at 100 Hz.
+TEST_SETTINGS = {"max_samples": 1001, "max_body_bytes": 1_000_000, "solver_time_limit_s": 60.0}
+
+
+def make_app(**overrides):
+    """An app with the test settings and its solver pools started (shut it down after)."""
+    app = create_app(Settings(**{**TEST_SETTINGS, **overrides}))
+    warm_up(app)
+    return app
+
+
 # Three seeds; the suite runs few examples per operation and seed, `make contract` 200
 # (CONTRACT_EXAMPLES=200).
 CONTRACT_SEEDS = (1, 2, 3)

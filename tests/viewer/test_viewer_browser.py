@@ -21,6 +21,7 @@ import planner
 from controller.animate import BALL_COLOUR, scene_from_plan
 from controller.arms import System
 from tests.browser import Chromium
+from tests.live_server import http_get
 
 ROOT = Path(__file__).resolve().parents[2]
 BALL_RGB = [int(BALL_COLOUR[i:i + 2], 16) for i in (1, 3, 5)]
@@ -187,7 +188,7 @@ def test_docs_render_offline_in_headless_chromium(page, server, tmp_path):
 
     The browser has no network but loopback: a CDN asset would not load.
     """
-    docs = httpx.get(f"{server}/docs", timeout=10).text
+    docs = http_get(f"{server}/docs", timeout=10).text
     assert "cdn" not in docs and "https://" not in docs
     # the operations were rendered from /openapi.json
     page.open(f"{server}/docs", "document.querySelectorAll('.opblock').length > 0")
