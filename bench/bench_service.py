@@ -13,7 +13,9 @@ servers it starts on loopback ports, with bounded request counts:
   the paper plan on ``qpsolvers:osqp``: the ratio p99 / idle p99, threads and RSS after;
 - ``abandonment``: requests that hit the time limit (504) and clients that give up:
   CPU seconds used and RSS of all server processes 0.5, 1 and 2 s after, threads;
-- ``failures``: the issue's list, re-run: each check prints what happened.
+- ``failures``: the issue's list, re-run: each check prints what happened;
+- ``plan_source``: the controller's ``HttpPlanSource`` (one keep-alive client) against
+  one ``httpx.post`` per plan, for a short plan, in alternating batches.
 
 ``--pin`` (latency) gives the solver processes and the in-process baseline CPU 0 and
 the servers and clients CPU 1: on a shared machine the scheduler otherwise tends to
