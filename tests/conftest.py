@@ -12,6 +12,7 @@ are imported afresh in each child. See :mod:`bench.mutate_controller`.
 
 from __future__ import annotations
 
+import gc
 import inspect
 import os
 import sys
@@ -102,6 +103,16 @@ def pytest_collection_modifyitems(items) -> None:
         ends = [k for k, other in enumerate(items)
                 if getattr(other, "module", None) is item.module]
         items.insert(ends[-1] + 1 if ends else len(items), item)
+
+
+def pytest_collection_finish(session) -> None:
+    """Move what collection imported (cvxpy, scipy, MuJoCo, ...) out of the cyclic GC's reach.
+
+    The imported modules' objects live for the whole run, and every full collection
+    walked them again: ``gc.freeze`` halves the time a worker spends in the GC (about
+    1.2 -> 0.6 s of CPU per worker). Tests still allocate and collect as before.
+    """
+    gc.freeze()
 
 
 # The modules that use `live_server` carry this xdist group, so they run on one worker
