@@ -22,7 +22,7 @@ from planner.cli import main
 
 SPEC = {"base": "paper", "set": {"duration": 0.03},
         "grid": {"initial_squeeze": [3.0, 4.0]}, "seeds": [0, 1],
-        "plot": ["max_abs_error_y_m", "f_cc_initial_n"]}
+        "plot": ["f_cc_initial_n"]}
 QUIET = {**SPEC, "plot": []}  # the same runs, no plots
 
 
@@ -159,12 +159,15 @@ def test_failed_run_is_a_row_with_its_error(tmp_path):
     assert ok["error"] == "" and ok["slip_events"] == 0.0
     assert bad["error"].startswith("ScenarioError: plant: Input should be 'rigid' or 'mujoco'")
     assert pq.read_table(tmp_path / "results.parquet").to_pylist()[1]["slip_events"] is None
+    # the default plots, with a failed row: a metric the run has is drawn (its
+    # distribution: "plant" is not numeric); those that are NaN in a 0.01 s run are not
+    assert [p.name for p in res.paths if p.suffix == ".png"] == ["sweep_slip_events.png"]
 
 
 def test_run_one_on_mujoco_with_table1_sensing_and_a_refused_softness(tmp_path):
     """The plant and its contact settings are scenario fields; a too-soft one fails its run."""
     base = {"base": "paper", "set": {"duration": 0.02, "plant": "mujoco",
-                                    "tactile_sensing": "table1"}}
+                                    "tactile_sensing": "table1"}, "plot": []}
     spec = {**base, "grid": {"mujoco": [{"impratio": 10.0}, {"time_constant": 0.02}]}}
     res = sweep(spec, tmp_path, _InProcess([]), progress=False)
     ok, soft = res.rows
@@ -191,7 +194,7 @@ def test_cli_runs_a_sweep_and_resumes(tmp_path, capsys):
 def test_experiment_preset_seeded_sweep_true_contacts_in_cones(tmp_path):
     """A small seeded version of the 50-seed sweep of the experiment preset (the paper's
     causes): estimated and true errors reported, the true contacts in their cones."""
-    spec = {"base": "experiment", "set": {"duration": 1.02}, "seeds": [0, 1]}
+    spec = {"base": "experiment", "set": {"duration": 1.02}, "seeds": [0, 1], "plot": []}
     res = sweep(spec, tmp_path, _InProcess([]), progress=False)
     for r in res.rows:
         assert r["error"] == "" and r["slip_events"] == 0.0 and r["separation_events"] == 0.0
