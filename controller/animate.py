@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -446,16 +447,54 @@ class Drawing:
                             f"2 {math.degrees(margins[1]):5.1f} deg")
         return changed
 
-    def rgba(self, t: float | None = None) -> np.ndarray:
-        """The figure rendered at time t (or as it stands) as an (H, W, 4) uint8 array."""
+    def _canvas(self):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+        return self.fig.canvas if isinstance(self.fig.canvas, FigureCanvasAgg) \
+            else FigureCanvasAgg(self.fig)
+
+    def rgba(self, t: float | None = None) -> np.ndarray:
+        """The figure rendered at time t (or as it stands) as an (H, W, 4) uint8 array."""
         if t is not None:
             self.show(t)
-        canvas = self.fig.canvas if isinstance(self.fig.canvas, FigureCanvasAgg) \
-            else FigureCanvasAgg(self.fig)
+        canvas = self._canvas()
         canvas.draw()
         return np.asarray(canvas.buffer_rgba()).copy()
+
+    def frames(self, times) -> Iterator[np.ndarray]:
+        """The figure at each of ``times`` [s], as :meth:`rgba` renders it, pixel for pixel.
+
+        Blitting: the parts :meth:`show` does not move (axes, ticks, labels, title, legend,
+        desired path) are drawn once; per frame that picture is restored and only the
+        moving artists are drawn on it, in the order a full draw paints them (by zorder,
+        then as added). They are all clipped to the axes or, for the time stamp, inside
+        them, and every still part drawn above the lowest of them lies outside the axes,
+        so the pixels are those of a full draw. Each yielded array is the canvas's own
+        buffer, valid until the next frame.
+        """
+        times = list(times)
+        if not times:
+            return
+        canvas = self._canvas()
+        moving = {id(a) for a in self.show(times[0])}
+        order = sorted((a for a in self.ax.get_children() if id(a) in moving),
+                       key=lambda a: a.get_zorder())  # Axes.draw's order (a stable sort)
+        if len(order) != len(moving):
+            raise RuntimeError("a moving artist is not a child of the axes")
+        for a in order:
+            a.set_animated(True)  # a draw that is not a save skips animated artists
+        try:
+            canvas.draw()
+            still = canvas.copy_from_bbox(self.fig.bbox)
+            for t in times:
+                self.show(t)
+                canvas.restore_region(still)
+                for a in order:
+                    self.ax.draw_artist(a)
+                yield np.asarray(canvas.buffer_rgba())
+        finally:
+            for a in order:
+                a.set_animated(False)
 
     def data_to_pixel(self, xy) -> np.ndarray:
         """World point(s) [m] to pixel (column, row) of :meth:`rgba`, row 0 at the top."""
@@ -490,9 +529,11 @@ def render(scene: Scene, out_path: Path | str, fps: float = 25.0, speed: float =
     """Write the animation of ``scene`` to ``out_path`` (.mp4 with ffmpeg, .gif with Pillow).
 
     ``speed`` is simulated seconds per second of video; ``start``/``end`` [s] clip it.
+    The frames are :meth:`Drawing.frames` (still parts drawn once); a GIF is written as
+    matplotlib's ``PillowWriter`` writes one (opaque frames as RGB, ``1000 / fps`` ms
+    each, looping), an MP4 by imageio-ffmpeg's ffmpeg as H.264 (libx264, yuv420p, its
+    default quality, as matplotlib's ``FFMpegWriter`` asks for).
     """
-    from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
-
     out_path = Path(out_path)
     suffix = out_path.suffix.lower()
     if suffix not in (".mp4", ".gif"):
@@ -504,27 +545,40 @@ def render(scene: Scene, out_path: Path | str, fps: float = 25.0, speed: float =
                              f"[{scene.t[0]:.3f}, {scene.t[-1]:.3f}] s)")
     times = frame_times(t0, t1, fps, speed)
     drawing = Drawing(scene, dpi=dpi)
-    if suffix == ".mp4":
-        import imageio_ffmpeg
-        import matplotlib
-
-        matplotlib.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
-        writer = FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
-    else:
-        writer = PillowWriter(fps=fps)
-    anim = FuncAnimation(drawing.fig, lambda k: drawing.show(times[k]), frames=len(times),
-                         blit=False, repeat=False)
+    size = drawing._canvas().get_width_height()
     bar = None
-    callback = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=len(times), desc=f"animate {out_path.name}", unit="frame", leave=False,
                    mininterval=0.5)
-        callback = lambda i, n: bar.update(1)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     try:
-        anim.save(out_path, writer=writer, dpi=dpi, progress_callback=callback)
+        if suffix == ".mp4":
+            import imageio_ffmpeg
+
+            sink = imageio_ffmpeg.write_frames(
+                str(out_path), size, pix_fmt_in="rgba", pix_fmt_out="yuv420p", fps=fps,
+                codec="libx264", quality=None, macro_block_size=1, ffmpeg_log_level="error")
+            sink.send(None)  # starts ffmpeg
+            try:
+                for frame in drawing.frames(times):
+                    sink.send(frame)
+                    if bar is not None:
+                        bar.update(1)
+            finally:
+                sink.close()
+        else:
+            from PIL import Image
+
+            images = []
+            for frame in drawing.frames(times):
+                im = Image.frombuffer("RGBA", size, frame.tobytes(), "raw", "RGBA", 0, 1)
+                images.append(im if im.getextrema()[3][0] < 255 else im.convert("RGB"))
+                if bar is not None:
+                    bar.update(1)
+            images[0].save(out_path, save_all=True, append_images=images[1:],
+                           duration=int(1000 / fps), loop=0)
     finally:
         if bar is not None:
             bar.close()

@@ -198,6 +198,17 @@ def test_run_scene_matches_the_simulated_state(short_run):
     assert d.ghost_ball.center == pytest.approx(tuple(s.ghost_pose[d.k, :2]))
 
 
+def test_blitted_frames_are_full_draws_pixel_for_pixel(short_run):
+    """render() draws the still parts once and the moving artists per frame: each frame is
+    the full draw of the figure at its time (the run's scene has the planned ghosts too)."""
+    d = Drawing(scene_from_run(short_run), dpi=40)
+    times = [0.0, 0.15, 0.3]
+    blitted = [f.copy() for f in d.frames(times)]
+    assert not np.array_equal(blitted[0], blitted[-1])  # the frames do move
+    for t, frame in zip(times, blitted):
+        np.testing.assert_array_equal(frame, d.rgba(t))
+
+
 def test_animate_cli_on_a_run_and_on_errors(short_run, tmp_path, capsys):
     out = tmp_path / "run.gif"
     assert cli(["animate", str(short_run), "-o", str(out), "--fps", "10", "--no-progress"]) == 0
