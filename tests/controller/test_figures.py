@@ -30,10 +30,11 @@ def captured(monkeypatch):
 
 
 def _check(fig):
+    """The figure as ``_save`` wrote it: its ``savefig`` drew it (ticks and offset texts
+    set, layout done), so it is measured with a renderer, not drawn a second time."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    FigureCanvasAgg(fig).draw()
-    r = fig.canvas.get_renderer()
+    r = FigureCanvasAgg(fig).get_renderer()
     text = " ".join(t.get_text() for t in fig.texts).replace("\n", " ")
     for ax in fig.axes:
         assert ax.yaxis.get_offset_text().get_text() == "", ax.get_ylabel()
