@@ -76,7 +76,7 @@ def _fail(exc) -> int:
 def cmd_simulate(args) -> int:
     from controller.errors import ScenarioError
     from controller.plan_source import HttpPlanSource, InProcessPlanSource
-    from controller.simulate import make_scenario, preset, run, write_outputs
+    from controller.scenario import make_scenario, preset
     from planner.errors import PlannerError
 
     try:
@@ -94,6 +94,10 @@ def cmd_simulate(args) -> int:
                                 "or .gif")
         if not (args.animation_fps > 0 and math.isfinite(args.animation_fps)):
             raise ScenarioError("animation_fps", f"{args.animation_fps}: must be positive")
+        # the simulator (scipy's splines among its imports) only once the scenario is valid:
+        # a bad file is answered without loading it
+        from controller.simulate import run, write_outputs
+
         try:
             result = run(sc, source, progress=not args.no_progress)
         finally:
