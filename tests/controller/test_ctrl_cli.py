@@ -29,8 +29,9 @@ def test_register_adds_simulate_with_its_options():
 
 
 def test_simulate_writes_metrics_trajectory_and_figures(tmp_path):
+    # --no-animate: no test here reads the paper scenario's default MP4 (test_animate's do)
     args = _parser().parse_args(["simulate", "--duration", "0.2", "--no-progress",
-                                 "-o", str(tmp_path)])
+                                 "--no-animate", "-o", str(tmp_path)])
     assert args.func(args) == 0
     def no_nan(name):
         raise AssertionError(f"metrics.json holds {name}: not strict JSON")
