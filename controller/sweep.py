@@ -501,6 +501,8 @@ def plot_sweep(rows: list[dict], params: list[str], metrics: list[str], outdir: 
     distribution (histogram, median, 10 and 90 %). ``reference`` draws a bound
     per metric (e.g. the paper's +-1.0 cm) and counts the runs within it.
     """
+    if not metrics:  # "plot": [] -- no figure, and no matplotlib to import for none
+        return []
     import matplotlib
 
     matplotlib.use("Agg")
