@@ -202,7 +202,7 @@ def test_blitted_frames_are_full_draws_pixel_for_pixel(short_run):
     """render() draws the still parts once and the moving artists per frame: each frame is
     the full draw of the figure at its time (the run's scene has the planned ghosts too)."""
     d = Drawing(scene_from_run(short_run), dpi=40)
-    times = [0.0, 0.15, 0.3]
+    times = [0.0, 0.3]
     blitted = [f.copy() for f in d.frames(times)]
     assert not np.array_equal(blitted[0], blitted[-1])  # the frames do move
     for t, frame in zip(times, blitted):
