@@ -546,6 +546,10 @@ def render(scene: Scene, out_path: Path | str, fps: float = 25.0, speed: float =
     times = frame_times(t0, t1, fps, speed)
     drawing = Drawing(scene, dpi=dpi)
     size = drawing._canvas().get_width_height()
+    if suffix == ".mp4" and (size[0] % 2 or size[1] % 2):
+        raise AnimationError(f"dpi {dpi} makes {size[0]}x{size[1]} pixel frames; an MP4 "
+                             "(H.264, yuv420p) needs an even width and height (a dpi that "
+                             "is a multiple of 5 gives them)")
     bar = None
     if progress:
         from tqdm import tqdm
@@ -567,7 +571,9 @@ def render(scene: Scene, out_path: Path | str, fps: float = 25.0, speed: float =
                     if bar is not None:
                         bar.update(1)
             finally:
-                sink.close()
+                sink.close()  # waits for ffmpeg, which prints its own errors
+            if not (out_path.is_file() and out_path.stat().st_size > 0):
+                raise AnimationError(f"ffmpeg wrote no video to {out_path}")
         else:
             from PIL import Image
 

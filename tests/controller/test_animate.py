@@ -122,6 +122,11 @@ def test_mp4_frame_count_and_duration(paper_plan, tmp_path):
     assert info.frames == 3 and info.duration == pytest.approx(0.3)
     frames, secs = imageio_ffmpeg.count_frames_and_secs(str(out))
     assert frames == 3 and secs == pytest.approx(0.3, abs=0.01)
+    # H.264 in yuv420p needs even frame sizes: dpi 83 gives 664 x 531 pixels
+    with pytest.raises(AnimationError, match="664x531 pixel frames; an MP4"):
+        animate_plan(paper_plan, tmp_path / "odd.mp4", fps=10.0, end=0.1, dpi=83,
+                     progress=False)
+    assert not (tmp_path / "odd.mp4").exists()
 
 
 def test_palms_touch_the_ball_at_the_planned_orientation(paper_scene, paper_plan):
