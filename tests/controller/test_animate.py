@@ -122,6 +122,11 @@ def test_mp4_frame_count_and_duration(paper_plan, tmp_path):
     assert info.frames == 3 and info.duration == pytest.approx(0.3)
     frames, secs = imageio_ffmpeg.count_frames_and_secs(str(out))
     assert frames == 3 and secs == pytest.approx(0.3, abs=0.01)
+    # H.264 in yuv420p needs even frame sizes: dpi 83 gives 664 x 531 pixels
+    with pytest.raises(AnimationError, match="664x531 pixel frames; an MP4"):
+        animate_plan(paper_plan, tmp_path / "odd.mp4", fps=10.0, end=0.1, dpi=83,
+                     progress=False)
+    assert not (tmp_path / "odd.mp4").exists()
 
 
 def test_palms_touch_the_ball_at_the_planned_orientation(paper_scene, paper_plan):
@@ -196,6 +201,17 @@ def test_run_scene_matches_the_simulated_state(short_run):
     d.show(0.2)
     np.testing.assert_allclose(d.ball.center, s.pose[d.k, :2])
     assert d.ghost_ball.center == pytest.approx(tuple(s.ghost_pose[d.k, :2]))
+
+
+def test_blitted_frames_are_full_draws_pixel_for_pixel(short_run):
+    """render() draws the still parts once and the moving artists per frame: each frame is
+    the full draw of the figure at its time (the run's scene has the planned ghosts too)."""
+    d = Drawing(scene_from_run(short_run), dpi=40)
+    times = [0.0, 0.3]
+    blitted = [f.copy() for f in d.frames(times)]
+    assert not np.array_equal(blitted[0], blitted[-1])  # the frames do move
+    for t, frame in zip(times, blitted):
+        np.testing.assert_array_equal(frame, d.rgba(t))
 
 
 def test_animate_cli_on_a_run_and_on_errors(short_run, tmp_path, capsys):
