@@ -9,7 +9,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
+# the two tests of planning then a backend family read one interpreter (a module fixture)
+pytestmark = pytest.mark.xdist_group("planner-cold-start")
 
 # what planning a circle on closed-form must not import: the solver packages and modelling
 # layers, the plotting and optimisation libraries, the other packages of the project
@@ -18,26 +22,42 @@ HEAVY = ["cvxpy", "qpsolvers", "clarabel", "osqp", "scs", "ecos", "daqp", "quadp
          "service", "controller", "fastapi", "tqdm"]
 
 
-def _loaded_after(code: str) -> list[str]:
-    """Run ``code`` in a fresh interpreter; return which of HEAVY it imported."""
-    probe = f"{code}\nimport json, sys\nprint(json.dumps([m for m in {HEAVY!r} if m in sys.modules]))"
+def _loaded_after(steps: list[str]) -> list[list[str]]:
+    """Run ``steps`` one after another in one fresh interpreter; after each, which of HEAVY it
+    has imported so far."""
+    report = f"__import__('json').dumps([m for m in {HEAVY!r} if m in __import__('sys').modules])"
+    probe = "\n".join(f"{step}\nprint({report})" for step in steps)
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                          cwd=ROOT, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return [json.loads(line) for line in out.stdout.strip().splitlines()[-len(steps):]]
 
 
-def test_cli_plan_on_closed_form_imports_no_solver_package(tmp_path):
-    out = tmp_path / "plan.json"
-    loaded = _loaded_after(
+@pytest.fixture(scope="module")
+def plan_then_cvxpy(tmp_path_factory) -> tuple[list[str], list[str], Path]:
+    """One fresh interpreter: plan the paper's request on closed-form through the CLI, then
+    ask the registry for ``cvxpy:CLARABEL``; what is imported after each step.
+
+    The second step sees what the first loaded; the first test asserts that this holds no
+    module of HEAVY, so each HEAVY module imported by the second step is imported by it,
+    as in an interpreter of its own.
+    """
+    out = tmp_path_factory.mktemp("cold") / "plan.json"
+    after_plan, after_cvxpy = _loaded_after([
         "from planner.cli import main\n"
-        f"assert main(['plan', 'examples/paper.json', '-o', {str(out)!r}]) == 0")
+        f"assert main(['plan', 'examples/paper.json', '-o', {str(out)!r}]) == 0",
+        "from planner.backends import get_backend\nget_backend('cvxpy:CLARABEL')"])
+    return after_plan, after_cvxpy, out
+
+
+def test_cli_plan_on_closed_form_imports_no_solver_package(plan_then_cvxpy):
+    loaded, _, out = plan_then_cvxpy
     assert loaded == []
     assert json.loads(out.read_text())["status"] == "optimal"
 
 
-def test_a_backend_family_imports_its_own_package_only():
-    loaded = _loaded_after("from planner.backends import get_backend\n"
-                           "get_backend('cvxpy:CLARABEL')")
+def test_a_backend_family_imports_its_own_package_only(plan_then_cvxpy):
+    before, loaded, _ = plan_then_cvxpy
+    assert before == []  # so what follows was imported by get_backend('cvxpy:CLARABEL')
     assert "cvxpy" in loaded
     assert "qpsolvers" not in loaded and "casadi" not in loaded
 

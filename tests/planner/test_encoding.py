@@ -19,6 +19,8 @@ from planner.models import Plan, dump_plan_json
 from planner.paper import paper_request
 
 FORMATS = ["npz", "arrow", "json"]
+# one worker plans and writes the paper plan (module fixtures), not each of the two
+pytestmark = pytest.mark.xdist_group("planner-encoding")
 
 
 @pytest.fixture(scope="module")
@@ -30,6 +32,12 @@ def paper_plan() -> Plan:
 def paper_json(paper_plan) -> str:
     """The paper plan's JSON document (9.5 MB), written once for the module."""
     return dump_plan_json(paper_plan)
+
+
+@pytest.fixture(scope="module")
+def paper_json_keys(paper_json) -> set[str]:
+    """The top-level keys of the paper plan's JSON document (parsed once for the module)."""
+    return set(json.loads(paper_json))
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +81,7 @@ def test_round_trip_keeps_statuses_and_diagnosis(infeasible_plan, fmt):
 
 
 @pytest.mark.parametrize("decode", [decode_npz_columns, decode_arrow_columns])
-def test_columns_have_json_dtypes_and_shapes(paper_plan, paper_json, decode):
+def test_columns_have_json_dtypes_and_shapes(paper_plan, paper_json_keys, decode):
     fmt = "npz" if decode is decode_npz_columns else "arrow"
     columns, meta = decode(encode_plan(paper_plan, fmt))
     n = paper_plan.t.shape[0]
@@ -83,7 +91,7 @@ def test_columns_have_json_dtypes_and_shapes(paper_plan, paper_json, decode):
     assert columns["sample_status"].dtype.kind == "U"
     assert meta["status"] == paper_plan.status.value
     # the JSON document has the same keys: columns + metadata
-    assert set(columns) | set(meta) == set(json.loads(paper_json))
+    assert set(columns) | set(meta) == paper_json_keys
 
 
 def test_binary_is_smaller_than_json(paper_plan):

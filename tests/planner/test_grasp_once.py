@@ -17,6 +17,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 NOT_YET: set[str] = set()  # modules allowed to keep a copy, with the reason: none
+# one worker tokenizes the sources (_sources, cached), not each of the two
+pytestmark = pytest.mark.xdist_group("planner-grasp-once")
 
 FORMULAS = {
     "e12 = (P2 - P1) / |P2 - P1|": r"/\s*np\.linalg\.norm\((\w+\s*-\s*\w+|d)\b[^)]*\)",

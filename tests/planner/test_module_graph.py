@@ -14,6 +14,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("planner", "service", "controller")
+# one worker parses the import graph (module fixture), not each of the two
+pytestmark = pytest.mark.xdist_group("planner-module-graph")
 
 
 def _modules() -> dict[str, Path]:

@@ -10,6 +10,8 @@ from planner.force_problem import build_problem
 from planner.objectives import UnboundedMargin, UnsupportedObjective, friction_margins, solve
 
 MU = 0.8
+# one worker builds the spatial max-margin runs (module fixture), not each of the two
+pytestmark = pytest.mark.xdist_group("planner-objectives")
 FMAX = 20.0  # [N] the squeeze bound of the spatial grasps
 CONIC = ["cvxpy:CLARABEL", "cvxpy:ECOS", "cvxpy:SCS"]
 # Issue 10: balance below 1e-9 N on all three (ECOS solves in load units with its tolerance
