@@ -38,6 +38,7 @@ from planner.arms import (
 from planner.shapes import Circle, SupportShape
 
 BOUNDARY_POINTS = 256  # boundary samples for the clearance of a non-circular object
+CLEARANCE_BLOCK = 256  # samples per pass of that clearance: its (n, K) temporaries stay in cache
 
 
 def _cols(v, n: int) -> np.ndarray:
@@ -109,6 +110,35 @@ def disc_clearance(theta, arm, centre, radius):
                   axis=0) - radius
 
 
+def _clearance_block(shape: SupportShape, psi, centre, po, pts) -> np.ndarray:
+    """:func:`link_clearance` of a non-circular shape on a block of n samples (n,) [m].
+
+    The boundary samples are placed in the world frame and measured to each link with
+    the arithmetic of :func:`_rot` and :func:`_segment_distance`, element by element on
+    x and y apart ((n, K) arrays, no (n, K, 2) stacks); the square root is taken after
+    the minimum over K (sqrt is monotone and correctly rounded: the same number).
+    """
+    vx, vy = shape.boundary(psi).T
+    hs = shape.h(psi)
+    c, s_ = np.cos(po)[:, None], np.sin(po)[:, None]
+    bx = centre[:, :1] + (c * vx - s_ * vy)
+    by = centre[:, 1:] + (s_ * vx + c * vy)
+    out = np.full(len(po), np.inf)
+    for j in range(2):
+        a, ab = pts[j], pts[j + 1] - pts[j]
+        ax, ay, abx, aby = a[:, :1], a[:, 1:], ab[:, :1], ab[:, 1:]
+        t = np.clip(((bx - ax) * abx + (by - ay) * aby)
+                    / np.maximum(abx * abx + aby * aby, 1e-300), 0.0, 1.0)
+        ex, ey = bx - (ax + t * abx), by - (ay + t * aby)
+        gap = np.sqrt((ex * ex + ey * ey).min(axis=1))  # the nearest boundary sample
+        _, s = _segment_distance(centre, pts[j], pts[j + 1])
+        near = pts[j] + s[:, None] * (pts[j + 1] - pts[j]) - centre
+        body = _rot(near, -po)  # in the body frame
+        depth = (hs - body @ np.stack([np.cos(psi), np.sin(psi)])).min(axis=1)
+        out = np.minimum(out, np.where(depth > 0, -depth, gap))
+    return out
+
+
 def link_clearance(shape: SupportShape, theta, arm, pose):
     """Smallest gap between links 1-2 of an arm and the object (N,) [m]; negative: overlap.
 
@@ -116,7 +146,8 @@ def link_clearance(shape: SupportShape, theta, arm, pose):
     directions: the gap is the distance of the nearest boundary sample to the link; an
     overlap is minus the depth, inside the shape, of the link's point nearest the
     centre, min over psi of h(psi) - p.u(psi) (the distance of an inner point p to the
-    boundary of a convex shape with support function h), as a disc's is r - |p|.
+    boundary of a convex shape with support function h), as a disc's is r - |p|. In
+    blocks of ``CLEARANCE_BLOCK`` samples (each sample's gap is its own).
     """
     centre, po = pose[:, :2], pose[:, 2]
     if isinstance(shape, Circle):
@@ -125,19 +156,11 @@ def link_clearance(shape: SupportShape, theta, arm, pose):
 
     pts = [_cols(p, len(po)) for p in joint_points(theta, arm)]
     psi = np.linspace(0.0, 2 * np.pi, BOUNDARY_POINTS, endpoint=False)
-    bnd = centre[:, None, :] + _rot(shape.boundary(psi)[None], po[:, None])  # (N, K, 2)
-    hs = shape.h(psi)
-    out = np.full(len(po), np.inf)
-    for j in range(2):
-        a, b = pts[j][:, None, :], pts[j + 1][:, None, :]
-        dist, _ = _segment_distance(bnd, a, b)
-        gap = dist.min(axis=1)
-        _, s = _segment_distance(centre, pts[j], pts[j + 1])
-        near = pts[j] + s[:, None] * (pts[j + 1] - pts[j]) - centre
-        body = _rot(near, -po)  # in the body frame
-        depth = (hs - body @ np.stack([np.cos(psi), np.sin(psi)])).min(axis=1)
-        out = np.minimum(out, np.where(depth > 0, -depth, gap))
-    return out
+    B = CLEARANCE_BLOCK
+    return np.concatenate([
+        _clearance_block(shape, psi, centre[lo:lo + B], po[lo:lo + B],
+                         [p[lo:lo + B] for p in pts])
+        for lo in range(0, len(po), B)]) if len(po) else np.full(0, np.inf)
 
 
 @dataclass

@@ -43,8 +43,8 @@ def plan_then_cvxpy(tmp_path_factory) -> tuple[list[str], list[str], Path]:
     """
     out = tmp_path_factory.mktemp("cold") / "plan.json"
     after_plan, after_cvxpy = _loaded_after([
-        "from planner.cli import main\n"
-        f"assert main(['plan', 'examples/paper.json', '-o', {str(out)!r}]) == 0",
+        ("from planner.cli import main\n"
+         f"assert main(['plan', 'examples/paper.json', '-o', {str(out)!r}]) == 0"),
         "from planner.backends import get_backend\nget_backend('cvxpy:CLARABEL')"])
     return after_plan, after_cvxpy, out
 
