@@ -37,14 +37,16 @@ def _dot(a, b):
     return np.einsum("ij,ij->i", a, b)
 
 
-def residual_and_jacobian(shape: SupportShape, z, f_r, m_r, f_cc, phi_o, critical):
+def residual_and_jacobian(shape: SupportShape, z, f_r, m_r, f_cc, phi_o, critical,
+                          jacobian: bool = True):
     """Residual of Eqs. (31)-(33) and its Jacobian in z = (phi_1, phi_2, F_1, F_2).
 
     Shapes: z (N, 4), f_r (N, 2), m_r, f_cc, phi_o (N,); ``critical`` (N,) of 0/1
     says which contact carries f_cc^d in Eq. (33). The paper designates P_1
     "without loss of generality"; for a non-circular object the load decides
     which contact is critical, so both designations are tried.
-    Returns r (N, 4), J (N, 4, 4).
+    Returns r (N, 4), J (N, 4, 4); J is None with ``jacobian=False`` (the line search
+    of :func:`_newton` reads residuals only).
     """
     phi1, phi2, F1, F2 = z.T
     n1, rho1, drho1, psi1 = contact_geometry(shape, phi1, phi_o)
@@ -55,6 +57,8 @@ def residual_and_jacobian(shape: SupportShape, z, f_r, m_r, f_cc, phi_o, critica
     r[:, :2] = F1[:, None] * n1 + F2[:, None] * n2 - f_r  # Eq. (31)
     r[:, 2] = F1 * shape.h(psi1, 1) + F2 * shape.h(psi2, 1) - m_r  # Eq. (32): rho x n = h'(psi)
     r[:, 3] = np.where(c2, -F2 * _dot(n2, e), F1 * _dot(n1, e)) - f_cc  # Eq. (33)
+    if not jacobian:
+        return r, None
 
     J = np.zeros((len(z), 4, 4))
     J[:, :2, 0] = F1[:, None] * perp(n1)
@@ -122,7 +126,7 @@ def _newton(shape, z0, f_r, m_r, f_cc, phi_o, critical):
         for _ls in range(12):
             trial = za + alpha[:, None] * step
             rt, _ = residual_and_jacobian(shape, trial, f_r[active], m_r[active], f_cc[active],
-                                          phi_o[active], critical[active])
+                                          phi_o[active], critical[active], jacobian=False)
             rn = np.linalg.norm(rt, axis=1)
             better = np.isfinite(rn) & (rn < best_res)
             best_z[better], best_res[better] = trial[better], rn[better]
