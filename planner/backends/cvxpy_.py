@@ -64,8 +64,10 @@ SOLVERS: dict[str, tuple[bool, bool, str, SolverSettings]] = {
 }
 
 
-# Parameterised problems kept per thread (see the module docstring): the last few structures.
-CACHED_STRUCTURES = 8
+# Parameterised problems kept per thread (see the module docstring): the last 32 structures
+# (a mixed sweep of 2-8 contacts in 2D and 3D has 17; each re-canonicalisation costs ~10 ms,
+# bench/bench_cvxpy_cache.py).
+CACHED_STRUCTURES = 32
 
 
 
