@@ -66,9 +66,25 @@ SOLVERS: dict[str, tuple[bool, bool, str, SolverSettings]] = {
 
 # Parameterised problems kept per thread (see the module docstring): the last 32 structures
 # (a mixed sweep of 2-8 contacts in 2D and 3D has 17; each re-canonicalisation costs ~10 ms,
-# bench/bench_cvxpy_cache.py).
+# bench/bench_cvxpy_thin.py).
 CACHED_STRUCTURES = 32
 
+
+
+def _assign(param: Any, value: np.ndarray) -> None:
+    """Set a Parameter's value as ``param.value = value`` does, without re-checking it.
+
+    The setter converts the value to float64 (a float64 array is kept as it is), checks
+    its shape, and projects it onto the Parameter's attributes to see that it lies on
+    them: 25 us a Parameter, and a sample sets up to 21 (bench/bench_cvxpy_thin.py).
+    The Parameters built here have no attributes (no sign, PSD, diagonal or sparsity),
+    so that projection is the identity and its check cannot fail. The conversion and the
+    shape check are done here; ``save_value`` stores the array, as the setter does.
+    """
+    value = np.asarray(value, dtype=np.float64)
+    if value.shape != param.shape:
+        raise ValueError(f"{param.name()}: shape {value.shape}, expected {param.shape}")
+    param.save_value(value)
 
 
 def _split_first_solve(prob: Any, dt: float, build: float, solve: float) -> tuple[float, float]:
@@ -171,13 +187,16 @@ class CvxpyBackend(Backend):
         solve = 0.0
         for i in range(N):
             s_i = float(s[i])
-            A.value, b.value = problem.A[i], bs[i]
+            _assign(A, problem.A[i])
+            _assign(b, bs[i])
             if G is not None:
-                G.value, h.value = problem.G[i], hs[i]
+                _assign(G, problem.G[i])
+                _assign(h, hs[i])
             for k in range(len(Cs)):
-                Cs[k].value, cs[k].value = problem.C[i, k], problem.c[i, k]
+                _assign(Cs[k], problem.C[i, k])
+                _assign(cs[k], problem.c[i, k])
             if q is not None and qs is not None:
-                q.value = qs[i]
+                _assign(q, qs[i])
             t = time.perf_counter()
             try:
                 # the first sample of a batch starts cold, as on a new problem
