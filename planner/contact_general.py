@@ -28,9 +28,8 @@ def contact_geometry(shape: SupportShape, phi, phi_o):
     n = unit(phi)
     if isinstance(shape, Circle):  # rho = -R n, whatever the orientation (the same formula)
         return n, -shape.radius * n, -shape.radius * perp(n), psi
-    rho = rotate(shape.boundary(psi), phi_o)
-    drho = rotate(shape.boundary_dpsi(psi), phi_o)
-    return n, rho, drho, psi
+    b, db = shape.boundary_and_dpsi(psi)
+    return n, rotate(b, phi_o), rotate(db, phi_o), psi
 
 
 def _dot(a, b):
@@ -55,7 +54,10 @@ def residual_and_jacobian(shape: SupportShape, z, f_r, m_r, f_cc, phi_o, critica
     c2 = np.asarray(critical) == 1
     r = np.empty((len(z), 4))
     r[:, :2] = F1[:, None] * n1 + F2[:, None] * n2 - f_r  # Eq. (31)
-    r[:, 2] = F1 * shape.h(psi1, 1) + F2 * shape.h(psi2, 1) - m_r  # Eq. (32): rho x n = h'(psi)
+    k = 2 if jacobian else 1  # h' for Eq. (32), h'' for its Jacobian
+    _, dh1, *d2h1 = shape.h_orders(psi1, k)
+    _, dh2, *d2h2 = shape.h_orders(psi2, k)
+    r[:, 2] = F1 * dh1 + F2 * dh2 - m_r  # Eq. (32): rho x n = h'(psi)
     r[:, 3] = np.where(c2, -F2 * _dot(n2, e), F1 * _dot(n1, e)) - f_cc  # Eq. (33)
     if not jacobian:
         return r, None
@@ -65,10 +67,10 @@ def residual_and_jacobian(shape: SupportShape, z, f_r, m_r, f_cc, phi_o, critica
     J[:, :2, 1] = F2[:, None] * perp(n2)
     J[:, :2, 2] = n1
     J[:, :2, 3] = n2
-    J[:, 2, 0] = F1 * shape.h(psi1, 2)
-    J[:, 2, 1] = F2 * shape.h(psi2, 2)
-    J[:, 2, 2] = shape.h(psi1, 1)
-    J[:, 2, 3] = shape.h(psi2, 1)
+    J[:, 2, 0] = F1 * d2h1[0]
+    J[:, 2, 1] = F2 * d2h2[0]
+    J[:, 2, 2] = dh1
+    J[:, 2, 3] = dh2
 
     zero2 = np.zeros_like(drho1)  # change of e for a change of contact 1, then of contact 2
     de1, de2 = e12_rate(rho1, rho2, drho1, zero2), e12_rate(rho1, rho2, zero2, drho2)

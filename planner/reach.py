@@ -63,7 +63,7 @@ def contact_point_rates(shape: SupportShape, pose, phi):
     po, po_d, po_dd = pose[0][:, 2], pose[1][:, 2], pose[2][:, 2]
     psi = phi[0] - po + np.pi
     psi_d, psi_dd = phi[1] - po_d, phi[2] - po_dd
-    h = [shape.h(psi, k) for k in range(4)]
+    h = shape.h_orders(psi, 3)
     rho, rho_psi = h[0] + h[2], h[1] + h[3]  # radius of curvature and its psi-derivative
     e = np.stack([np.cos(psi), np.sin(psi)], axis=-1)
     b = shape.boundary(psi)

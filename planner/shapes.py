@@ -59,12 +59,30 @@ class SupportShape:
         psi = np.linspace(0.0, 2 * np.pi, 256, endpoint=False)
         return float(np.mean(self.h(psi)))
 
+    def h_orders(self, psi: np.ndarray, order: int) -> tuple[np.ndarray, ...]:
+        """Return h and its derivatives of orders 1 to ``order`` at ``psi``, as :meth:`h` does.
+
+        The same numbers as ``tuple(self.h(psi, k) for k in range(order + 1))``, which is
+        what this base class returns; a shape whose derivatives share their work (the
+        ellipse's chain from u = h^2) computes them in one pass.
+        """
+        return tuple(self.h(psi, k) for k in range(order + 1))
+
     def boundary(self, psi: np.ndarray) -> np.ndarray:
         """Body-frame point with outward normal angle psi, shape (..., 2) [m]."""
         psi = np.asarray(psi, dtype=float)
-        h, dh = self.h(psi), self.h(psi, 1)
+        h, dh = self.h_orders(psi, 1)
         c, s = np.cos(psi), np.sin(psi)
         return np.stack([h * c - dh * s, h * s + dh * c], axis=-1)
+
+    def boundary_and_dpsi(self, psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`boundary` and :meth:`boundary_dpsi` at ``psi`` from one :meth:`h_orders`."""
+        psi = np.asarray(psi, dtype=float)
+        h, dh, d2h = self.h_orders(psi, 2)
+        c, s = np.cos(psi), np.sin(psi)
+        rho = h + d2h
+        return (np.stack([h * c - dh * s, h * s + dh * c], axis=-1),
+                np.stack([-rho * s, rho * c], axis=-1))
 
     def rolling_terms(self, chi, xp=np):
         """Return h, h' at psi = pi + chi and the integral of h from pi to pi + chi, over ``xp``.
@@ -82,7 +100,8 @@ class SupportShape:
     def boundary_dpsi(self, psi: np.ndarray) -> np.ndarray:
         """Return the tangent d b / d psi = (h + h'') e_perp, shape (..., 2) [m/rad]."""
         psi = np.asarray(psi, dtype=float)
-        rho = self.h(psi) + self.h(psi, 2)
+        h, _, d2h = self.h_orders(psi, 2)
+        rho = h + d2h
         return np.stack([-rho * np.sin(psi), rho * np.cos(psi)], axis=-1)
 
 
@@ -116,25 +135,32 @@ class Ellipse(SupportShape):
         derivatives follow from u = h^2: 2 h h' = u', 2 h h'' = u'' - 2 h'^2 and
         2 h h^(3) = u^(3) - 6 h' h''. Raises ValueError for an order above 3.
         """
+        if not 0 <= order <= 3:
+            raise ValueError(f"order must be 0..3, got {order}")
+        return self.h_orders(psi, order)[order]
+
+    def h_orders(self, psi, order):
+        """Return h and its derivatives up to ``order`` (at most 3) from one pass of the chain."""
         psi = np.asarray(psi, dtype=float)
         c2 = np.cos(2 * psi)
         s2 = np.sin(2 * psi)
         p = 0.5 * (self.a**2 + self.b**2)
         q = 0.5 * (self.a**2 - self.b**2)
         u = p + q * c2  # h^2
-        du, d2u, d3u = -2 * q * s2, -4 * q * c2, 8 * q * s2
         h = np.sqrt(u)
-        if order == 0:
-            return h
-        h1 = du / (2 * h)
-        if order == 1:
-            return h1
-        h2 = (d2u - 2 * h1**2) / (2 * h)
-        if order == 2:
-            return h2
-        if order == 3:
-            return (d3u - 6 * h1 * h2) / (2 * h)
-        raise ValueError(f"order must be 0..3, got {order}")
+        out = [h]
+        if order >= 1:
+            du = -2 * q * s2
+            h1 = du / (2 * h)
+            out.append(h1)
+        if order >= 2:
+            d2u = -4 * q * c2
+            h2 = (d2u - 2 * h1**2) / (2 * h)
+            out.append(h2)
+        if order >= 3:
+            d3u = 8 * q * s2
+            out.append((d3u - 6 * h1 * h2) / (2 * h))
+        return tuple(out)
 
     @property
     def fourier(self) -> np.ndarray:
