@@ -156,11 +156,12 @@ def link_clearance(shape: SupportShape, theta, arm, pose):
 
     pts = [_cols(p, len(po)) for p in joint_points(theta, arm)]
     psi = np.linspace(0.0, 2 * np.pi, BOUNDARY_POINTS, endpoint=False)
-    B = CLEARANCE_BLOCK
-    return np.concatenate([
-        _clearance_block(shape, psi, centre[lo:lo + B], po[lo:lo + B],
-                         [p[lo:lo + B] for p in pts])
-        for lo in range(0, len(po), B)]) if len(po) else np.full(0, np.inf)
+    out = np.empty(len(po))
+    for lo in range(0, len(po), CLEARANCE_BLOCK):
+        block = slice(lo, lo + CLEARANCE_BLOCK)
+        out[block] = _clearance_block(shape, psi, centre[block], po[block],
+                                      [p[block] for p in pts])
+    return out
 
 
 @dataclass
