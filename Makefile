@@ -41,6 +41,11 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.bench_service
 	$(BIN)/python -m bench.bench_encoding
 	$(BIN)/python -m bench.bench_agreement --seed 1
+	$(BIN)/python -m bench.bench_cvxpy_thin
+	$(BIN)/python -m bench.bench_clearance
+	$(BIN)/python -m bench.bench_contact_general
+	$(BIN)/python -m bench.bench_animate
+	$(BIN)/python -m bench.bench_cli_error
 
 openapi: $(STAMP)
 	$(BIN)/python -m service.openapi_dump openapi/openapi.json
