@@ -57,8 +57,9 @@ def free_port() -> int:
 
 
 @contextmanager
-def serve(env: dict[str, str] | None = None, workers: int = 1, log_level: str = "warning"):
-    """``rolling-contacts serve`` on a free loopback port until it is ready.
+def serve(env: dict[str, str] | None = None, workers: int = 1, log_level: str = "warning",
+          cwd: Path | None = None):
+    """``rolling-contacts serve`` on a free loopback port until it is ready, run in ``cwd``.
 
     Yields ``(url, proc, log_path)``; on exit sends SIGTERM and waits for the exit (bounded).
     """
@@ -69,7 +70,7 @@ def serve(env: dict[str, str] | None = None, workers: int = 1, log_level: str = 
         proc = subprocess.Popen(
             [str(BIN / "rolling-contacts"), "serve", "--host", "127.0.0.1", "--port", str(port),
              "--workers", str(workers), "--log-level", log_level],
-            env=full_env, stdout=out, stderr=subprocess.STDOUT,
+            env=full_env, stdout=out, stderr=subprocess.STDOUT, cwd=cwd,
         )
     url = f"http://127.0.0.1:{port}"
     try:

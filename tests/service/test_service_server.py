@@ -4,7 +4,9 @@ Work that really stops (504 and abandoned requests kill the solver process; the
 server's threads, memory and CPU go back to idle), the bounded queue (503 with
 Retry-After) with separate capacity for small requests, the connection layer
 (header and body timeouts, header size limit, 500 with ``Connection: close``),
-request ids in responses and logs, and a graceful SIGTERM with exit status 0.
+request ids in responses and logs, a graceful SIGTERM with exit status 0, and
+solver processes that run the installed ``service.worker`` although the server
+was started from a directory holding a ``service/`` package of its own.
 No assertion here is about wall-clock time: waits are bounded loops on observable
 state.
 """
@@ -15,6 +17,7 @@ import signal
 import socket
 import threading
 import time
+from pathlib import Path
 
 import httpx
 import psutil
@@ -41,8 +44,26 @@ SLOW = {**PAPER_PLAN, "backend": "cvxpy:ECOS"}
 
 
 @pytest.fixture(scope="module")
-def server():
-    with serve(ENV, log_level="info") as (url, proc, log):
+def project(tmp_path_factory) -> Path:
+    """A user's project directory holding a ``service/`` package whose worker must not run.
+
+    Its ``service/worker.py`` leaves a marker file (``project / "imported-the-wrong-worker"``)
+    and exits, so a server that preloaded and forked it would never have become ready.
+    """
+    here = tmp_path_factory.mktemp("project")
+    fake = here / "service"
+    fake.mkdir()
+    (fake / "__init__.py").write_text("")
+    marker = here / "imported-the-wrong-worker"
+    (fake / "worker.py").write_text(f"open({str(marker)!r}, 'w').close()\n"
+                                    "raise SystemExit('the working directory worker ran')\n")
+    return here
+
+
+@pytest.fixture(scope="module")
+def server(project):
+    """The console script, started with the project as its working directory, as a user would."""
+    with serve(ENV, log_level="info", cwd=project) as (url, proc, log):
         yield url, psutil.Process(proc.pid), log
 
 
@@ -93,6 +114,19 @@ def _idle_figures(server_proc: psutil.Process) -> tuple[int, float, float]:
     return server_proc.num_threads(), rss, cpu1 - cpu0
 
 
+def _stop_mid_solve(worker: psutil.Process) -> None:
+    """SIGSTOP a solver process once it is solving (it has used CPU since it was idle).
+
+    A stopped solve holds its worker exactly as a running one does: the server sees a busy
+    worker that has not answered, and the time limit, a kill or a shutdown ends it with the
+    same SIGKILL. It only burns no CPU while the test waits for that (a running one burnt
+    the whole 1.5 s limit). Called before the solve can have ended (it takes about 20 s).
+    """
+    cpu0 = sum(worker.cpu_times()[:2])
+    _wait(lambda: sum(worker.cpu_times()[:2]) > cpu0 + 0.05, "the solve running", tries=1200)
+    worker.send_signal(signal.SIGSTOP)
+
+
 def _post_in_thread(url: str, body: dict, timeout: float = 60, client=None) -> dict:
     out: dict = {}
 
@@ -108,13 +142,28 @@ def _post_in_thread(url: str, body: dict, timeout: float = 60, client=None) -> d
     return out
 
 
+def test_workers_ignore_a_service_package_in_the_working_directory(server, project):
+    """Python 3.11's forkserver puts the working directory first on its path unless
+    ``PYTHONSAFEPATH`` is set (service.pool._ensure_forkserver): the solver processes of a
+    server started in the project run the installed ``service.worker``, not the project's."""
+    url, proc, _ = server
+    assert proc.cwd() == str(project)
+    assert not (project / "imported-the-wrong-worker").exists()
+    backends = http_get(f"{url}/v1/backends", timeout=10).json()
+    assert "closed-form" in [b["name"] for b in backends]  # described by the installed worker
+    assert len(_workers(proc)["small"]) == len(_workers(proc)["large"]) == 1
+
+
 def test_504_kills_the_solver_and_the_server_returns_to_idle(server):
     url, proc, _ = server
     threads0, rss0, _ = _idle_figures(proc)
     workers = _workers(proc)
     [old], [small] = workers["large"], workers["small"]
     assert old.nice() == min(19, small.nice() + 10)  # the large pool runs at lower priority
-    r = http_post(f"{url}/v1/plans", json=SLOW, timeout=60)
+    job = _post_in_thread(url, SLOW)
+    _stop_mid_solve(old)  # stopped mid-solve: the limit is reached as when it runs
+    job["thread"].join(60)
+    r = job["r"]
     assert r.status_code == 504 and r.json()["error"]["code"] == "solver_time_limit"
     assert gone(old)  # gone before the 504
     _wait(lambda: _pools(url)["large"]["busy"] == 0, "replacement worker ready")
@@ -139,9 +188,11 @@ def test_abandoned_request_stops_its_work(server):
 
 
 def test_full_queue_is_503_and_small_requests_still_run(server):
-    url, _, _ = server
+    url, proc, _ = server
+    [worker] = _workers(proc)["large"]
     first = _post_in_thread(url, SLOW)
     _wait(lambda: _pools(url)["large"]["busy"] == 1, "first large request running")
+    _stop_mid_solve(worker)  # holds the only large worker until the limit, as when it runs
     second = _post_in_thread(url, SLOW)
     _wait(lambda: _pools(url)["large"]["queued"] == 1, "second large request queued")
     r = http_post(f"{url}/v1/plans", json=SLOW, timeout=60)
@@ -255,8 +306,10 @@ def test_request_id_on_every_response_and_in_the_log(server):
 def test_sigterm_is_graceful_and_exits_0(server):
     url, server_proc, log = server
     children = server_proc.children(recursive=True)
+    [worker] = _workers(server_proc)["large"]
     job = _post_in_thread(url, SLOW)  # in flight when SIGTERM comes
     _wait(lambda: _pools(url)["large"]["busy"] == 1, "large request running")
+    _stop_mid_solve(worker)  # in flight until the grace period ends, as when it runs
     server_proc.send_signal(signal.SIGTERM)
     assert server_proc.wait(timeout=60) == 0, log.read_text()[-3000:]
     job["thread"].join(60)
