@@ -15,7 +15,10 @@ servers it starts on loopback ports, with bounded request counts:
   CPU seconds used and RSS of all server processes 0.5, 1 and 2 s after, threads;
 - ``failures``: the issue's list, re-run: each check prints what happened;
 - ``plan_source``: the controller's ``HttpPlanSource`` (one keep-alive client) against
-  one ``httpx.post`` per plan, for a short plan, in alternating batches.
+  one ``httpx.post`` per plan, for a short plan, in alternating batches;
+- ``pool_start``: the CPU of starting a solver pool (its forkserver, which preloads the
+  worker and the solver registry, and one solver process) in a fresh interpreter; with
+  ``--before DIR``, against the same from that tree, in alternating runs.
 
 ``--pin`` (latency) gives the solver processes and the in-process baseline CPU 0 and
 the servers and clients CPU 1: on a shared machine the scheduler otherwise tends to
@@ -660,7 +663,54 @@ def scenario_plan_source(args) -> None:
         print(f"  {name:20s} wall {w * 1e3:6.2f} ms ({base / w:4.2f}x)   client CPU {c * 1e3:6.2f} ms")
 
 
-SCENARIOS = {"cheap": scenario_cheap, "plan_source": scenario_plan_source, "load": scenario_load, "starvation": scenario_starvation,
+_POOL_START = """
+import json, psutil
+from service.pool import Pool
+if __name__ == "__main__":
+    pool = Pool("small", 1, 1)
+    pool.start()
+    me = psutil.Process()
+    cpu = {"forkserver": 0.0, "solver process": 0.0}
+    for p in me.children(recursive=True):
+        kind = ("forkserver" if "forkserver" in " ".join(p.cmdline()) else
+                "solver process" if p.ppid() != me.pid else "")
+        if kind:
+            cpu[kind] += sum(p.cpu_times()[:2])
+    pool.stop()
+    print(json.dumps(cpu))
+"""
+
+
+def scenario_pool_start(args) -> None:
+    """CPU of a solver pool's start-up (forkserver + one solver process), fresh interpreters."""
+    import tempfile
+
+    trees = {"this tree": None, **({"before": args.before} if args.before else {})}
+    runs: dict[str, list[dict[str, float]]] = {k: [] for k in trees}
+    with tempfile.TemporaryDirectory() as tmp:
+        script = Path(tmp) / "pool_start.py"
+        script.write_text(_POOL_START)
+        for k in range(args.runs + 1):  # alternating; the first round warms the .pyc files
+            for name in (list(trees) if k % 2 == 0 else list(trees)[::-1]):
+                env = dict(os.environ)
+                if trees[name]:
+                    env["PYTHONPATH"] = os.pathsep.join([_shim(), trees[name]])
+                out = subprocess.run([sys.executable, str(script)], env=env, cwd=tmp,
+                                     capture_output=True, text=True, check=True).stdout
+                if k:
+                    runs[name].append(json.loads(out.splitlines()[-1]))
+    print(f"solver pool start-up, CPU [s], median of {args.runs} alternating runs")
+    base = runs["before" if args.before else "this tree"]
+    for name, rows in runs.items():
+        line = f"  {name:10s}"
+        for kind in rows[0]:
+            med = statistics.median(r[kind] for r in rows)
+            ref = statistics.median(r[kind] for r in base)
+            line += f"   {kind} {med:5.3f}" + (f" ({med / ref:4.2f}x)" if ref else "")
+        print(line)
+
+
+SCENARIOS = {"cheap": scenario_cheap, "pool_start": scenario_pool_start, "plan_source": scenario_plan_source, "load": scenario_load, "starvation": scenario_starvation,
              "abandonment": scenario_abandonment, "failures": scenario_failures}
 
 
@@ -673,8 +723,9 @@ def main(argv: list[str] | None = None) -> int:
                    choices=["latency", "all", *SCENARIOS], help="what to measure")
     p.add_argument("--python-path", help="run the servers from this source tree")
     p.add_argument("--before", metavar="DIR",
-                   help="latency: also run a server from this source tree (e.g. the code "
-                        "before a change, from git archive), timed alternately with the other")
+                   help="latency, pool_start: also run a server (a pool) from this source "
+                        "tree (e.g. the code before a change, from git archive), timed "
+                        "alternately with the other")
     p.add_argument("--pin", action="store_true",
                    help="latency: solver processes and the in-process baseline on CPU 0, "
                         "server processes and clients on CPU 1 (a quiet two-core machine "
@@ -682,6 +733,8 @@ def main(argv: list[str] | None = None) -> int:
                         "consumer on one CPU)")
     p.add_argument("--batches", type=int, default=6,
                    help="cheap: batches of 50 requests per server (default 6)")
+    p.add_argument("--runs", type=int, default=7,
+                   help="pool_start: alternating runs per tree (default 7)")
     p.add_argument("--victims", type=int, default=200,
                    help="starvation: small requests sent during the flood (default 200)")
     p.add_argument("--contacts", type=int, default=3000,

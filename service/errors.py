@@ -48,7 +48,8 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from planner.errors import PlannerError, ProblemError, SolverError, SolverNotFound, field_path
+from planner.errors import PlannerError, field_path
+from service.error_fields import planner_error_fields
 
 log = logging.getLogger("service")
 
@@ -254,21 +255,6 @@ def install(app: FastAPI) -> None:
         log.exception("internal error on %s %s", request.method, request.url.path)
         return error_response(500, "internal_error",
                               f"internal error ({type(exc).__name__}); please report this request")
-
-
-def planner_error_fields(exc: PlannerError) -> tuple[int, str, str, str | None]:
-    """(status, code, message, field) of a planner error.
-
-    ProblemError and SolverNotFound are bad input (422); SolverError is ours (500).
-    """
-    if isinstance(exc, SolverNotFound):
-        return 422, "unknown_backend", str(exc), "backend"
-    if isinstance(exc, ProblemError):
-        message = f"{exc.field}: {exc.message}" if exc.field else exc.message
-        return 422, "invalid_input", message, exc.field or None
-    if isinstance(exc, SolverError):
-        return 500, "solver_error", str(exc), None
-    return 422, "invalid_input", str(exc), None
 
 
 def fields_response(status: int, code: str, message: str, field: str | None) -> JSONResponse:

@@ -10,7 +10,7 @@ it has. The limit counts the time spent queued, and for a reply streamed while
 the worker encodes it (:mod:`service.stream`) it runs to the end of the stream.
 
 Only :class:`planner.errors.PlannerError` subclasses become 4xx (mapped in the
-worker by :func:`service.errors.planner_error_fields`); any other exception in
+worker by :func:`service.error_fields.planner_error_fields`); any other exception in
 a worker is a bug: logged with the worker's traceback and answered 500
 ``internal_error``.
 """

@@ -24,7 +24,7 @@ one of
   ``("end", 0, size)``. The server gives the worker its next job only after it
   has read the whole reply;
 - ``("error", status, code, message, field)``: a :class:`planner.errors.PlannerError`,
-  mapped to its HTTP answer by :func:`service.errors.planner_error_fields`;
+  mapped to its HTTP answer by :func:`service.error_fields.planner_error_fields`;
 - ``("internal", kind, message, traceback)``: anything else: a bug, answered 500
   (after parts were sent: the server aborts the reply).
 
@@ -51,7 +51,7 @@ import planner
 from planner.backends import available_backends, get_backend
 from planner.encoding import encode_plan, write_plan
 from planner.errors import PlannerError
-from service.errors import planner_error_fields
+from service.error_fields import planner_error_fields
 
 _PR_SET_PDEATHSIG = 1
 _PR_SET_NAME = 15
