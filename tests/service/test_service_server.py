@@ -13,6 +13,7 @@ state.
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import socket
 import threading
@@ -178,8 +179,11 @@ def test_504_kills_the_solver_and_the_server_returns_to_idle(server):
 def test_abandoned_request_stops_its_work(server):
     url, proc, _ = server
     [old] = _workers(proc)["large"]
-    with pytest.raises(httpx.ReadTimeout):  # the client gives up and closes the connection
-        http_post(f"{url}/v1/plans", json=SLOW, timeout=0.5)
+    job = _post_in_thread(url, SLOW, timeout=1.0)
+    with contextlib.suppress(psutil.NoSuchProcess):  # gone already if the client was quicker
+        _stop_mid_solve(old)  # stopped mid-solve: abandoned as when it runs
+    job["thread"].join(60)
+    assert isinstance(job.get("exc"), httpx.ReadTimeout)  # the client gave up and closed
     _wait(lambda: gone(old), "the abandoned solve's process killed")
     _wait(lambda: _pools(url)["large"] == {"workers": 1, "busy": 0, "queued": 0},
           "replacement worker ready")
