@@ -12,6 +12,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -58,10 +59,11 @@ def free_port() -> int:
 
 @contextmanager
 def serve(env: dict[str, str] | None = None, workers: int = 1, log_level: str = "warning",
-          cwd: Path | None = None):
+          cwd: Path | None = None, failed: Callable[[], str] | None = None):
     """``rolling-contacts serve`` on a free loopback port until it is ready, run in ``cwd``.
 
-    Yields ``(url, proc, log_path)``; on exit sends SIGTERM and waits for the exit (bounded).
+    ``failed``, if given, is asked while waiting: a non-empty answer says why the server
+    will never be ready (the wait ends at once with it). Yields ``(url, proc, log_path)``; on exit sends SIGTERM and waits for the exit (bounded).
     """
     port = free_port()
     log = Path(tempfile.mkstemp(prefix="rolling-contacts-serve-", suffix=".log")[1])
@@ -76,6 +78,7 @@ def serve(env: dict[str, str] | None = None, workers: int = 1, log_level: str = 
     try:
         for _ in range(1200):  # bounded wait for start-up (not a timing assertion)
             assert proc.poll() is None, f"server exited: {log.read_text()[-3000:]}"
+            assert not (failed and failed()), f"{failed and failed()}: {log.read_text()[-3000:]}"
             try:
                 if http_get(f"{url}/readyz", timeout=5).status_code == 200:
                     break

@@ -64,7 +64,10 @@ def project(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def server(project):
     """The console script, started with the project as its working directory, as a user would."""
-    with serve(ENV, log_level="info", cwd=project) as (url, proc, log):
+    marker = project / "imported-the-wrong-worker"
+    with serve(ENV, log_level="info", cwd=project,
+               failed=lambda: "the project's service.worker ran" if marker.exists() else ""
+               ) as (url, proc, log):
         yield url, psutil.Process(proc.pid), log
 
 
