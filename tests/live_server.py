@@ -12,6 +12,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -57,10 +58,12 @@ def free_port() -> int:
 
 
 @contextmanager
-def serve(env: dict[str, str] | None = None, workers: int = 1, log_level: str = "warning"):
-    """``rolling-contacts serve`` on a free loopback port until it is ready.
+def serve(env: dict[str, str] | None = None, workers: int = 1, log_level: str = "warning",
+          cwd: Path | None = None, failed: Callable[[], str] | None = None):
+    """``rolling-contacts serve`` on a free loopback port until it is ready, run in ``cwd``.
 
-    Yields ``(url, proc, log_path)``; on exit sends SIGTERM and waits for the exit (bounded).
+    ``failed``, if given, is asked while waiting: a non-empty answer says why the server
+    will never be ready (the wait ends at once with it). Yields ``(url, proc, log_path)``; on exit sends SIGTERM and waits for the exit (bounded).
     """
     port = free_port()
     log = Path(tempfile.mkstemp(prefix="rolling-contacts-serve-", suffix=".log")[1])
@@ -69,12 +72,13 @@ def serve(env: dict[str, str] | None = None, workers: int = 1, log_level: str = 
         proc = subprocess.Popen(
             [str(BIN / "rolling-contacts"), "serve", "--host", "127.0.0.1", "--port", str(port),
              "--workers", str(workers), "--log-level", log_level],
-            env=full_env, stdout=out, stderr=subprocess.STDOUT,
+            env=full_env, stdout=out, stderr=subprocess.STDOUT, cwd=cwd,
         )
     url = f"http://127.0.0.1:{port}"
     try:
         for _ in range(1200):  # bounded wait for start-up (not a timing assertion)
             assert proc.poll() is None, f"server exited: {log.read_text()[-3000:]}"
+            assert not (failed and failed()), f"{failed and failed()}: {log.read_text()[-3000:]}"
             try:
                 if http_get(f"{url}/readyz", timeout=5).status_code == 200:
                     break
