@@ -631,36 +631,43 @@ def scenario_cheap(args) -> None:
 
 
 def scenario_plan_source(args) -> None:
-    """The controller's HttpPlanSource (one keep-alive client) against one httpx.post per plan."""
+    """The controller's HttpPlanSource against one httpx.post of JSON per plan (its old way)."""
     from controller.plan_source import HttpPlanSource
     from controller.simulate import PAPER_REQUEST
     from planner.models import Plan
 
-    req = json.loads(json.dumps(PAPER_REQUEST))
-    req["trajectory"]["duration"] = 0.3  # 31 samples: the client's share of the cost shows
-    with Server() as srv, HttpPlanSource(srv.url) as source:
-        def per_request() -> Plan:  # what HttpPlanSource did before it kept a client
-            r = httpx.post(f"{srv.url}/v1/plans", json=req, timeout=60)
-            return Plan.model_validate(r.json())
+    short = json.loads(json.dumps(PAPER_REQUEST))
+    short["trajectory"]["duration"] = 0.3  # 31 samples: the client's share of the cost shows
+    cases = [("a 0.3 s plan (31 samples)", short, 20), ("the paper plan (8001 samples)",
+                                                       _paper(), 4)]
+    with (Server() as srv, HttpPlanSource(srv.url, fmt="json") as as_json,
+          HttpPlanSource(srv.url) as as_npz):
+        for title, req, n in cases:
+            def per_request(req=req) -> Plan:  # what HttpPlanSource did before it kept a client
+                r = httpx.post(f"{srv.url}/v1/plans", json=req, timeout=120)
+                return Plan.model_validate(r.json())
 
-        ways = {"httpx.post per plan": per_request, "HttpPlanSource": lambda: source.get_plan(req)}
-        wall = {k: [] for k in ways}
-        cpu = {k: [] for k in ways}
-        for f in ways.values():
-            f()  # warm
-        for k in range(args.batches):  # alternate batches of 20
-            for name in (list(ways) if k % 2 == 0 else list(ways)[::-1]):
-                t, c = time.perf_counter(), time.process_time()
-                for _ in range(20):
-                    ways[name]()
-                wall[name].append((time.perf_counter() - t) / 20)
-                cpu[name].append((time.process_time() - c) / 20)
-    print(f"a 0.3 s paper plan over loopback, {args.batches} alternating batches of 20 "
-          "(medians per plan; client CPU is this process's)")
-    base = statistics.median(wall["httpx.post per plan"])
-    for name in ways:
-        w, c = statistics.median(wall[name]), statistics.median(cpu[name])
-        print(f"  {name:20s} wall {w * 1e3:6.2f} ms ({base / w:4.2f}x)   client CPU {c * 1e3:6.2f} ms")
+            ways = {"httpx.post per plan": per_request,
+                    "HttpPlanSource json": lambda req=req: as_json.get_plan(req),
+                    "HttpPlanSource npz": lambda req=req: as_npz.get_plan(req)}
+            wall: dict[str, list[float]] = {k: [] for k in ways}
+            cpu: dict[str, list[float]] = {k: [] for k in ways}
+            for f in ways.values():
+                f()  # warm
+            for k in range(args.batches):  # alternate batches of n
+                for name in (list(ways) if k % 2 == 0 else list(ways)[::-1]):
+                    t, c = time.perf_counter(), time.process_time()
+                    for _ in range(n):
+                        ways[name]()
+                    wall[name].append((time.perf_counter() - t) / n)
+                    cpu[name].append((time.process_time() - c) / n)
+            print(f"{title} over loopback, {args.batches} alternating batches of {n} "
+                  "(medians per plan; client CPU is this process's)")
+            base = statistics.median(wall["httpx.post per plan"])
+            for name in ways:
+                w, c = statistics.median(wall[name]), statistics.median(cpu[name])
+                print(f"  {name:20s} wall {w * 1e3:7.2f} ms ({base / w:5.2f}x)   "
+                      f"client CPU {c * 1e3:7.2f} ms")
 
 
 _POOL_START = """
@@ -710,7 +717,9 @@ def scenario_pool_start(args) -> None:
         print(line)
 
 
-SCENARIOS = {"cheap": scenario_cheap, "pool_start": scenario_pool_start, "plan_source": scenario_plan_source, "load": scenario_load, "starvation": scenario_starvation,
+SCENARIOS = {"cheap": scenario_cheap, "pool_start": scenario_pool_start,
+             "plan_source": scenario_plan_source, "load": scenario_load,
+             "starvation": scenario_starvation,
              "abandonment": scenario_abandonment, "failures": scenario_failures}
 
 

@@ -8,6 +8,7 @@ HTTP source talks to the service (``POST {url}/v1/plans``) with the same JSON.
 from __future__ import annotations
 
 from typing import Any, Protocol, Self
+from zipfile import BadZipFile
 
 import numpy as np
 
@@ -41,16 +42,39 @@ class InProcessPlanSource:
 class HttpPlanSource:
     """POSTs the request to ``{url}/v1/plans`` and parses the reply into ``planner.models.Plan``.
 
-    One ``httpx.Client`` serves every request of the source, so consecutive plans reuse the
-    keep-alive connection (and httpx builds its TLS context once, not per request). Pass
-    ``client`` to use your own (its transport, proxies, auth); the source then never closes it.
-    Use the source as a context manager, or call :meth:`close`, to close the one it made.
+    Parameters
+    ----------
+    url : str
+        The service's base URL, e.g. ``http://127.0.0.1:8000``.
+    timeout : float
+        Seconds to wait for each reply.
+    client : httpx.Client, optional
+        Your own client (its transport, proxies, auth); the source then never closes it.
+        Without one, the source makes one on first use and reuses it, so consecutive plans
+        share the keep-alive connection and one TLS context. Use the source as a context
+        manager, or call :meth:`close`, to close it.
+    fmt : {"npz", "arrow", "json"}
+        The plan format asked for with ``Accept``. The binary ones carry the float64 columns
+        as they are (the same values as JSON, which round-trips doubles exactly) and are much
+        cheaper to decode: the paper's 8001-sample plan over loopback takes about 6x less wall
+        time and 12x less client CPU as npz than as gzipped JSON (``bench_service --scenario
+        plan_source``). They are asked for without compression (``Accept-Encoding:
+        identity``): float64 columns barely compress, so gzip only costs CPU at both ends. The
+        reply is decoded by its ``Content-Type``, so a server that answers JSON still works.
     """
 
-    def __init__(self, url: str, timeout: float = 120.0, client=None):
+    def __init__(self, url: str, timeout: float = 120.0, client=None, fmt: str = "npz"):
+        from planner.encoding import MEDIA_TYPES
+
+        if fmt not in MEDIA_TYPES:
+            raise PlanSourceError(f"fmt: {fmt!r} is not one of {', '.join(MEDIA_TYPES)}")
         self.url = url.rstrip("/")
         self.timeout = timeout
         self.client = client
+        self.fmt = fmt
+        self._headers = {"Accept": MEDIA_TYPES[fmt]}
+        if fmt != "json":
+            self._headers["Accept-Encoding"] = "identity"
         self._own = None  # the client this source made, on first use
 
     def _client(self):
@@ -78,14 +102,23 @@ class HttpPlanSource:
         import httpx
         from pydantic import ValidationError
 
+        from planner.encoding import MEDIA_TYPES, decode_plan
         from planner.models import Plan
 
         try:
-            r = self._client().post(f"{self.url}/v1/plans", json=request, timeout=self.timeout)
+            r = self._client().post(f"{self.url}/v1/plans", json=request, timeout=self.timeout,
+                                    headers=self._headers)
         except httpx.HTTPError as exc:
             raise PlanSourceError(f"POST {self.url}/v1/plans failed: {exc}") from exc
         if r.status_code != 200:
             raise PlanSourceError(f"POST {self.url}/v1/plans: HTTP {r.status_code}: {r.text[:500]}")
+        media = r.headers.get("content-type", "").split(";")[0].strip().lower()
+        binary = {v: k for k, v in MEDIA_TYPES.items() if k != "json"}
+        if media in binary:
+            try:
+                return decode_plan(r.content, binary[media])
+            except (ValueError, KeyError, EOFError, OSError, BadZipFile) as exc:  # corrupt bytes
+                raise PlanSourceError(f"reply is not a {binary[media]} plan: {exc}") from exc
         try:
             body = r.json()
         except ValueError as exc:

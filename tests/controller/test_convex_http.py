@@ -70,3 +70,18 @@ def test_http_plan_source_reuses_one_connection_and_closes_it(server):
         [mine] = _connections_to(server) - before
     assert mine not in _connections_to(server)
     np.testing.assert_array_equal(plans[0].array("phi1"), plans[1].array("phi1"))
+
+
+def test_http_plan_source_formats_carry_the_same_plan(server):
+    """npz (the default), Arrow and JSON over the real server: the same columns, bit for bit."""
+    from controller.plan_source import plan_arrays
+
+    req = _scenario()["request"]
+    got = {}
+    for fmt in ("npz", "arrow", "json"):
+        with HttpPlanSource(server, fmt=fmt) as source:
+            got[fmt] = plan_arrays(source.get_plan(req))
+    for fmt in ("arrow", "json"):
+        assert got[fmt].keys() == got["npz"].keys()
+        for k, v in got["npz"].items():
+            np.testing.assert_array_equal(got[fmt][k], v, err_msg=f"{fmt} {k}")

@@ -107,3 +107,28 @@ def test_http_plan_source_names_a_reply_that_is_not_json_and_leaves_a_given_clie
           pytest.raises(ps.PlanSourceError, match="reply is not JSON")):
         src.get_plan(_short_request())
     assert not client.is_closed  # the caller's client is the caller's to close
+
+
+def test_http_plan_source_asks_for_npz_and_decodes_by_content_type():
+    from planner.encoding import MEDIA_TYPES, encode_plan
+
+    req = _short_request()
+    plan = planner.plan(req)
+    seen = []
+
+    def handler(request: httpx.Request) -> httpx.Response:
+        seen.append((request.headers["accept"], request.headers["accept-encoding"]))
+        return httpx.Response(200, content=encode_plan(plan, "npz"),
+                              headers={"content-type": MEDIA_TYPES["npz"]})
+
+    client = httpx.Client(transport=httpx.MockTransport(handler))
+    got = ps.HttpPlanSource("http://svc", client=client).get_plan(req)
+    assert seen == [("application/x-npz", "identity")]
+    for k, v in ps.plan_arrays(plan).items():
+        np.testing.assert_array_equal(ps.plan_arrays(got)[k], v, err_msg=k)
+    corrupt = httpx.Client(transport=httpx.MockTransport(lambda request: httpx.Response(
+        200, content=b"PK\x03\x04 not a zip", headers={"content-type": MEDIA_TYPES["npz"]})))
+    with pytest.raises(ps.PlanSourceError, match="reply is not a npz plan"):
+        ps.HttpPlanSource("http://svc", client=corrupt).get_plan(req)
+    with pytest.raises(ps.PlanSourceError, match="fmt: 'csv' is not one of npz, arrow, json"):
+        ps.HttpPlanSource("http://svc", fmt="csv")
