@@ -1,0 +1,72 @@
+"""Mutation testing, round 4 (issue 8 item 7): the gaps that survived `make mutate` so far.
+
+contact_general's multi-start: a grasp on a tilted ellipse where Newton from the circle guess
+finds only roots of Eqs. (31)-(33) that break Eq. (34) (the designated critical contact is not
+the one nearer its limit), so only the 7 x 7 multi-start can find the root; the root is built
+by hand (choose contacts and forces, compute the load they balance), and the plan is checked
+against Eqs. (31)-(34) written out with cross products (not the support function's h').
+"""
+
+import numpy as np
+import pytest
+
+from planner import contact_general as cg
+from planner.contact_circle import circle_closed_form
+from planner.shapes import Ellipse
+
+
+def _cross(a, b):
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _contacts(shape, phi, phi_o):
+    """Inward normal n = (cos phi, sin phi) and contact offset rho = R(phi_O) b(psi), by hand."""
+    psi = phi - phi_o + np.pi  # the outward body-frame normal is opposite the palm's
+    c, s = np.cos(phi_o), np.sin(phi_o)
+    b = shape.boundary(psi)
+    rho = np.stack([c * b[..., 0] - s * b[..., 1], s * b[..., 0] + c * b[..., 1]], axis=-1)
+    return np.stack([np.cos(phi), np.sin(phi)], axis=-1), rho
+
+
+def _load(shape, phi1, phi2, F1, F2, phi_o, critical):
+    """(f_r, m_r, f_cc^d) that z = (phi1, phi2, F1, F2) balances exactly, Eqs. (31)-(33)."""
+    (n1, r1), (n2, r2) = _contacts(shape, phi1, phi_o), _contacts(shape, phi2, phi_o)
+    f1, f2 = F1 * n1, F2 * n2
+    e = (r2 - r1) / np.linalg.norm(r2 - r1)
+    f_cc = -f2 @ e if critical == 1 else f1 @ e
+    return f1 + f2, _cross(r1, f1) + _cross(r2, f2), f_cc
+
+
+def test_multi_start_finds_the_root_the_circle_guess_misses_eqs_31_34():
+    """A single sample (so no continuation): ellipse 0.11 x 0.07 m turned by 1.5 rad, palm 2
+    critical, the root (phi_1, phi_2) = (0, pi - 0.7) rad with |f_1| = 9 N, |f_2| = 6 N. From
+    the circle guess (0.6 rad from phi_2) Newton converges with either contact designated
+    critical, but both roots violate Eq. (34): only the multi-start finds the exact plan."""
+    shape, phi_o, crit = Ellipse(0.11, 0.07), 1.5, 1
+    root = np.array([0.0, np.pi - 0.7, 9.0, 6.0])
+    f_r, m_r, f_cc = _load(shape, *root, phi_o, crit)
+    z1, f_r1 = np.zeros(1), f_r[None]
+    guess = circle_closed_form((f_r1, 0 * f_r1, 0 * f_r1), (np.array([f_cc]), z1, z1))
+    z0 = np.column_stack([guess.phi1, guess.phi2, guess.force1, guess.force2])
+    assert np.abs(z0[0, 1] - root[1]) > 0.5  # the root is far from the guess
+    args = (f_r1, np.array([m_r]), np.array([f_cc]), np.array([phi_o]))
+    for c in (0, 1):  # Newton from the guess: a root of (31)-(33) that breaks (34)
+        z, conv = cg._newton(shape, z0, *args, np.array([c]))
+        assert conv[0] and not cg._other_holds(shape, z, args[2], args[3], np.array([c]))[0]
+    assert not cg._solve_exact(shape, z0, *args)[1][0]
+
+    plan = cg.general_shape(shape, (f_r1, 0 * f_r1, 0 * f_r1), (args[1], z1, z1),
+                            (args[2], z1, z1), (args[3], z1, z1))
+    assert plan.exact.tolist() == [True]
+    got = np.array([plan.phi1[0], plan.phi2[0], plan.force1[0], plan.force2[0]])
+    got[:2] = root[:2] + (got[:2] - root[:2] + np.pi) % (2 * np.pi) - np.pi  # same branch
+    np.testing.assert_allclose(got, root, atol=1e-9)
+    (n1, r1), (n2, r2) = (_contacts(shape, p, phi_o) for p in (plan.phi1[0], plan.phi2[0]))
+    f1, f2 = plan.force1[0] * n1, plan.force2[0] * n2
+    e = (r2 - r1) / np.linalg.norm(r2 - r1)
+    scale = np.linalg.norm(f_r) + f_cc
+    assert np.linalg.norm(f1 + f2 - f_r) < 1e-10 * scale  # Eq. (31)
+    assert abs(_cross(r1, f1) + _cross(r2, f2) - m_r) < 1e-10 * scale * shape.mean_radius  # Eq. (32)
+    assert -f2 @ e == pytest.approx(f_cc, abs=1e-10 * scale)  # Eq. (33), palm 2 critical
+    assert f1 @ e > f_cc + 1.0  # Eq. (34) with room: the other palm squeezes harder
+    assert plan.force1[0] > 0 and plan.force2[0] > 0  # Eq. (15): both palms push
