@@ -70,3 +70,50 @@ def test_multi_start_finds_the_root_the_circle_guess_misses_eqs_31_34():
     assert -f2 @ e == pytest.approx(f_cc, abs=1e-10 * scale)  # Eq. (33), palm 2 critical
     assert f1 @ e > f_cc + 1.0  # Eq. (34) with room: the other palm squeezes harder
     assert plan.force1[0] > 0 and plan.force2[0] > 0  # Eq. (15): both palms push
+
+
+def test_exact_rates_need_no_sample_times_and_match_differences_of_the_plan():
+    """general_shape's default t=None: at exact samples the rates come from the implicit-function
+    theorem on Eqs. (31)-(33), not from the sampling, so they are the same as with t given and
+    match the central differences of the planned angles (to 2e-8 rad/s and 7e-9 rad/s^2 at
+    dt = 1 ms: a smooth load on an ellipse turning at 0.3 rad/s)."""
+    shape, t = Ellipse(0.12, 0.09), np.array([0.0, 1e-3, 2e-3])
+    z = np.zeros(3)
+    f_r = (np.column_stack([0.5 + 0.2 * t, 4.2 - t**2]), np.column_stack([0.2 + z, -2 * t]),
+           np.column_stack([z, -2.0 + z]))
+    m_r, f_cc, phi_o = (0.03 + 0.01 * t, 0.01 + z, z), (8.0 + z, z, z), (0.3 * t, 0.3 + z, z)
+    plan = cg.general_shape(shape, f_r, m_r, f_cc, phi_o)
+    timed = cg.general_shape(shape, f_r, m_r, f_cc, phi_o, t)
+    assert plan.exact.all()
+    for name in ("phi1", "phi2", "phi1_dot", "phi2_dot", "phi1_ddot", "phi2_ddot"):
+        np.testing.assert_array_equal(getattr(plan, name), getattr(timed, name))
+    dt = t[1]
+    for phi, rate, acc in ((plan.phi1, plan.phi1_dot, plan.phi1_ddot),
+                           (plan.phi2, plan.phi2_dot, plan.phi2_ddot)):
+        assert rate[1] == pytest.approx((phi[2] - phi[0]) / (2 * dt), abs=1e-7)
+        assert acc[1] == pytest.approx((phi[0] - 2 * phi[1] + phi[2]) / dt**2, abs=1e-6)
+        assert abs(rate[1]) > 0.1 and abs(acc[1]) > 0.1  # the contacts do roll, unevenly
+
+
+def test_minimax_fallback_warns_of_nothing_on_a_disc_with_a_moment():
+    """The bounded minimax on a disc with m_r = 0.02 N m (no root of Eqs. (31)-(34)): quiet
+    under warnings-as-errors (SLSQP's options spelt as scipy reads them, a grid that never
+    divides by zero), the box binding on palm 2 and both friction angles equal at the optimum."""
+    import warnings
+
+    from planner.grasp import friction_angles
+    from planner.plane import unit
+    from planner.shapes import Circle
+
+    shape, fr, m_r, f_cc = Circle(0.1), np.array([0.3, 4.0]), 0.02, 2.0
+    z2 = np.zeros((1, 2))
+    g = circle_closed_form((fr[None], z2, z2), (np.array([f_cc]), np.zeros(1), np.zeros(1)))
+    z0 = np.array([g.phi1[0], g.phi2[0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        p = cg.minimax_contacts(shape, z0, fr, m_r, f_cc, 0.0)
+    assert np.abs(p - z0).max() == pytest.approx(cg.MINIMAX_BOX, abs=1e-9)
+    f1, f2, _ = cg._split(shape, p[:1], p[1:], fr[None], np.array([m_r]), np.array([f_cc]),
+                          np.zeros(1))
+    a1, a2 = friction_angles(f1, unit(p[:1]))[0], friction_angles(f2, unit(p[1:]))[0]
+    assert abs(abs(a1) - abs(a2)) < 1e-9 and abs(a1) > 1e-3
