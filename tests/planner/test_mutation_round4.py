@@ -95,25 +95,116 @@ def test_exact_rates_need_no_sample_times_and_match_differences_of_the_plan():
         assert abs(rate[1]) > 0.1 and abs(acc[1]) > 0.1  # the contacts do roll, unevenly
 
 
-def test_minimax_fallback_warns_of_nothing_on_a_disc_with_a_moment():
-    """The bounded minimax on a disc with m_r = 0.02 N m (no root of Eqs. (31)-(34)): quiet
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_minimax_fallback_warns_of_nothing_on_a_disc_with_a_moment(side):
+    """The bounded minimax on a disc with m_r = +-0.02 N m (no root of Eqs. (31)-(34)): quiet
     under warnings-as-errors (SLSQP's options spelt as scipy reads them, a grid that never
-    divides by zero), the box binding on palm 2 and both friction angles equal at the optimum."""
+    divides by zero), both friction angles equal at the optimum, and palm 2 held at the box's
+    upper edge, or in the mirror image (m_r and f_r.x reversed, phi -> pi - phi swaps the
+    palms) palm 1 at its lower edge."""
     import warnings
 
     from planner.grasp import friction_angles
     from planner.plane import unit
     from planner.shapes import Circle
 
-    shape, fr, m_r, f_cc = Circle(0.1), np.array([0.3, 4.0]), 0.02, 2.0
+    shape, fr, m_r, f_cc = Circle(0.1), np.array([0.3 * side, 4.0]), 0.02 * side, 2.0
     z2 = np.zeros((1, 2))
     g = circle_closed_form((fr[None], z2, z2), (np.array([f_cc]), np.zeros(1), np.zeros(1)))
     z0 = np.array([g.phi1[0], g.phi2[0]])
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         p = cg.minimax_contacts(shape, z0, fr, m_r, f_cc, 0.0)
-    assert np.abs(p - z0).max() == pytest.approx(cg.MINIMAX_BOX, abs=1e-9)
+    d = p - z0 if side > 0 else -(p - z0)[::-1]  # the mirror swaps the palms' roles
+    assert d[1] == pytest.approx(cg.MINIMAX_BOX, abs=1e-9) and 0.03 < d[0] < 0.04
     f1, f2, _ = cg._split(shape, p[:1], p[1:], fr[None], np.array([m_r]), np.array([f_cc]),
                           np.zeros(1))
     a1, a2 = friction_angles(f1, unit(p[:1]))[0], friction_angles(f2, unit(p[1:]))[0]
     assert abs(abs(a1) - abs(a2)) < 1e-9 and abs(a1) > 1e-3
+
+
+def test_a_first_sample_the_guess_misses_is_continued_backwards_from_its_neighbour():
+    """Continuation runs both ways along the trajectory: a thin ellipse turned to phi_O = 1.0
+    rad (Newton from the circle guess misses, as in the forward case) before a converged sample
+    at 0.8 rad takes the root next to that neighbour's, not the multi-start's root nearest the
+    circle guess ((-0.38, 2.44) rad, against (1.07, 4.01) here): one branch along a trajectory."""
+    shape, n, z = Ellipse(0.14, 0.06), 2, np.zeros(2)
+    fr = np.column_stack([z, np.full(n, 4.2)])
+    f_r, m_r, f_cc = (fr, 0 * fr, 0 * fr), (np.full(n, 0.05), z, z), (np.full(n, 10.0), z, z)
+    phi_o = (np.array([1.0, 0.8]), z, z)
+    g = circle_closed_form(f_r, f_cc)
+    z0 = np.column_stack([g.phi1, g.phi2, g.force1, g.force2])
+    assert cg._solve_exact(shape, z0, f_r[0], m_r[0], f_cc[0], phi_o[0])[1].tolist() == [
+        False, True]
+    plan = cg.general_shape(shape, f_r, m_r, f_cc, phi_o, np.array([0.0, 0.01]))
+    assert plan.exact.all()
+    z1 = np.array([[plan.phi1[1], plan.phi2[1], plan.force1[1], plan.force2[1]]])
+    s = slice(0, 1)
+    zc, okc, _ = cg._solve_exact(shape, z1, f_r[0][s], m_r[0][s], f_cc[0][s], phi_o[0][s])
+    assert okc[0]
+    np.testing.assert_allclose([plan.phi1[0], plan.phi2[0], plan.force1[0], plan.force2[0]],
+                               zc[0], atol=1e-12)
+
+
+def test_a_moment_no_squeeze_can_hold_keeps_the_moment_free_contacts_flagged():
+    """A disc with m_r = 10 N m, f_r = 1 mN up and f_cc^d = 1 mN: Eqs. (31)-(34) have no root
+    (m_r != 0 on a disc), and no contacts within the box can balance it at all, since each palm
+    would need about m_r / (2 R) = 50 N of friction on about a millinewton of normal force
+    (beyond even the split's 89.94 deg cones). The sample keeps the moment-free contacts of
+    Figure 6, not exact, with NaN forces, with or without sample times."""
+    from planner.shapes import Circle
+
+    shape = Circle(0.1)
+    for n, t in ((1, None), (2, np.array([0.0, 0.1]))):
+        z = np.zeros(n)
+        fr = np.column_stack([z, 1e-3 + z])
+        f_r, m_r, f_cc, phi_o = (fr, 0 * fr, 0 * fr), (10.0 + z, z, z), (1e-3 + z, z, z), (z,) * 3
+        g = circle_closed_form(f_r, f_cc)
+        assert cg.minimax_contacts(shape, np.array([g.phi1[0], g.phi2[0]]), fr[0], 10.0, 1e-3,
+                                   0.0) is None
+        plan = cg.general_shape(shape, f_r, m_r, f_cc, phi_o, t)
+        assert not plan.exact.any() and np.isnan(np.r_[plan.force1, plan.force2]).all()
+        np.testing.assert_array_equal(np.c_[plan.phi1, plan.phi2], np.c_[g.phi1, g.phi2])
+        assert np.isfinite(np.r_[plan.phi1_dot, plan.phi2_ddot]).all()
+
+
+def test_contacts_do_not_depend_on_the_size_of_the_load():
+    """Newton's tolerances are relative to each sample's load: in one batch, loads of 1e-4,
+    1 and 1e4 times (0.5, 4.2) N, 0.03 N m with f_cc^d = 8 N in proportion give the same
+    contacts (to 1e-12 rad), forces in proportion, and each sample balances Eqs. (31)-(33)
+    to 1e-13 of its own load."""
+    shape, k = Ellipse(0.12, 0.09), np.array([1.0, 1e4, 1e-4])
+    z = np.zeros(3)
+    fr, mr, fc, po = np.array([0.5, 4.2]) * k[:, None], 0.03 * k, 8.0 * k, np.full(3, 0.3)
+    plan = cg.general_shape(shape, (fr, 0 * fr, 0 * fr), (mr, z, z), (fc, z, z), (po, z, z))
+    assert plan.exact.all()
+    np.testing.assert_allclose(plan.phi1, plan.phi1[0], atol=1e-12)
+    np.testing.assert_allclose(plan.phi2, plan.phi2[0], atol=1e-12)
+    np.testing.assert_allclose(plan.force1 / k, plan.force1[0], rtol=1e-12)
+    np.testing.assert_allclose(plan.force2 / k, plan.force2[0], rtol=1e-12)
+    zz = np.column_stack([plan.phi1, plan.phi2, plan.force1, plan.force2])
+    res = [np.abs(cg.residual_and_jacobian(shape, zz, fr, mr, fc, po, np.full(3, c))[0]).max(1)
+           for c in (0, 1)]
+    assert (np.minimum(*res) < 1e-13 * k * 8.0).all()
+
+
+def test_multi_start_rescues_each_sample_of_a_batch_with_its_own_root():
+    """Two samples on the tilted ellipse that the circle guess both misses (so there is no
+    converged neighbour to continue from): the multi-start picks, row by row, the root of each
+    sample's own load, (0, pi - 0.7) rad with palm 2 critical and (0.2, pi - 0.4) rad with
+    palm 1 critical, both found exact."""
+    shape, phi_o = Ellipse(0.11, 0.07), 1.5
+    roots = np.array([[0.0, np.pi - 0.7, 9.0, 6.0], [0.2, np.pi - 0.4, 3.0, 5.0]])
+    loads = [_load(shape, *r, phi_o, c) for r, c in zip(roots, (1, 0))]
+    f_r = np.array([ld[0] for ld in loads])
+    z = np.zeros(2)
+    m_r, f_cc = np.array([ld[1] for ld in loads]), np.array([ld[2] for ld in loads])
+    guess = circle_closed_form((f_r, 0 * f_r, 0 * f_r), (f_cc, z, z))
+    z0 = np.column_stack([guess.phi1, guess.phi2, guess.force1, guess.force2])
+    assert not cg._solve_exact(shape, z0, f_r, m_r, f_cc, z + phi_o)[1].any()
+    plan = cg.general_shape(shape, (f_r, 0 * f_r, 0 * f_r), (m_r, z, z), (f_cc, z, z),
+                            (z + phi_o, z, z))
+    assert plan.exact.all()
+    got = np.column_stack([plan.phi1, plan.phi2, plan.force1, plan.force2])
+    got[:, :2] = roots[:, :2] + (got[:, :2] - roots[:, :2] + np.pi) % (2 * np.pi) - np.pi
+    np.testing.assert_allclose(got, roots, atol=1e-9)
