@@ -208,3 +208,20 @@ def test_multi_start_rescues_each_sample_of_a_batch_with_its_own_root():
     got = np.column_stack([plan.phi1, plan.phi2, plan.force1, plan.force2])
     got[:, :2] = roots[:, :2] + (got[:, :2] - roots[:, :2] + np.pi) % (2 * np.pi) - np.pi
     np.testing.assert_allclose(got, roots, atol=1e-9)
+
+
+def test_a_load_that_is_mostly_a_moment_is_solved_exactly():
+    """A couple turning a thin ellipse (0.14 x 0.06 m at phi_O = 1.4 rad): |f_1| = |f_2| = 6 N
+    at (-0.6, 2.5) rad leave f_r = (0.15, 0.20) N but m_r = -0.92 N m, so |m_r| / R_mean is
+    twice |f_r| + f_cc^d; Newton's load scale (a sum of magnitudes, Eqs. (31)-(33) in newtons)
+    still accepts the root, found to 1e-12."""
+    shape, phi_o = Ellipse(0.14, 0.06), 1.4
+    root = np.array([-0.6, 2.5, 6.0, 6.0])
+    f_r, m_r, f_cc = _load(shape, *root, phi_o, 0)
+    assert abs(m_r) / shape.mean_radius > 1.9 * (np.linalg.norm(f_r) + f_cc)
+    z1, f_r1 = np.zeros(1), f_r[None]
+    plan = cg.general_shape(shape, (f_r1, 0 * f_r1, 0 * f_r1), (np.array([m_r]), z1, z1),
+                            (np.array([f_cc]), z1, z1), (np.array([phi_o]), z1, z1))
+    assert plan.exact.tolist() == [True]
+    np.testing.assert_allclose([plan.phi1[0], plan.phi2[0], plan.force1[0], plan.force2[0]],
+                               root, atol=1e-12)
