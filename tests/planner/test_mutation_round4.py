@@ -1,10 +1,13 @@
-"""Mutation testing, round 4 (issue 8 item 7): the gaps that survived `make mutate` so far.
+"""Mutation testing, round 4 (issue 8 item 7): contact_general's paths that no test reached.
 
-contact_general's multi-start: a grasp on a tilted ellipse where Newton from the circle guess
-finds only roots of Eqs. (31)-(33) that break Eq. (34) (the designated critical contact is not
-the one nearer its limit), so only the 7 x 7 multi-start can find the root; the root is built
-by hand (choose contacts and forces, compute the load they balance), and the plan is checked
-against Eqs. (31)-(34) written out with cross products (not the support function's h').
+Every mutant of planner/contact_general.py was run (docs/mutation.md, round 4); these tests
+kill the 42 that changed a plan. Roots of Eqs. (31)-(33) are built by hand (choose contacts
+and forces, compute the load they balance), so the planner's answer is known exactly:
+- the multi-start: a tilted ellipse where Newton from the circle guess finds only roots that
+  break Eq. (34), checked against Eqs. (31)-(34) written with cross products (not h');
+- continuation backwards, the minimax finding no feasible split, general_shape's default
+  t=None, tolerances relative to each sample's load, a load that is mostly a moment, and the
+  minimax fallback's box on both sides (mirror images) under warnings-as-errors.
 """
 
 import numpy as np
