@@ -85,17 +85,17 @@ def test_ellipse_link_clearance_in_blocks_against_brute_force_distances():
                           [t[np.arange(n), g.argmin(axis=1)] for g, t in gaps])
     assert ((nearest_t == 0.0) & clear).sum() > 20
 
-    dx, dy = _world_boundary(centre, po, 2048)
-    depth = np.full(n, -np.inf)
-    c, s = np.cos(po), np.sin(po)
+    o = np.flatnonzero(~clear)  # overlapping samples only (the dense boundary is costly)
+    dx, dy = _world_boundary(centre[o], po[o], 2048)
+    depth = np.full(len(o), -np.inf)
+    c, s = np.cos(po[o]), np.sin(po[o])
     for j in range(2):
-        _, t = _to_segment(centre[:, :1], centre[:, 1:], pts[j], pts[j + 1])
-        near = pts[j] + t * (pts[j + 1] - pts[j])
-        q = near - centre
+        a, b = pts[j][o], pts[j + 1][o]
+        _, t = _to_segment(centre[o, :1], centre[o, 1:], a, b)
+        near = a + t * (b - a)
+        q = near - centre[o]
         inside = ((c * q[:, 0] + s * q[:, 1]) / A) ** 2 + ((c * q[:, 1] - s * q[:, 0]) / B) ** 2 < 1
         d = np.hypot(dx - near[:, :1], dy - near[:, 1:]).min(axis=1)
         depth = np.maximum(depth, np.where(inside, d, -np.inf))
-    over = ~clear
-    assert np.isfinite(depth[over]).all()
-    np.testing.assert_allclose(got[over], -depth[over], atol=3e-5)
-
+    assert np.isfinite(depth).all()
+    np.testing.assert_allclose(got[o], -depth, atol=3e-5)
