@@ -64,8 +64,11 @@ class SupportShape:
 
         The same numbers as ``tuple(self.h(psi, k) for k in range(order + 1))``, which is
         what this base class returns; a shape whose derivatives share their work (the
-        ellipse's chain from u = h^2) computes them in one pass.
+        ellipse's chain from u = h^2) computes them in one pass. Raises ValueError for an
+        order outside 0..3, as :meth:`h` does.
         """
+        if not 0 <= order <= 3:
+            raise ValueError(f"order must be 0..3, got {order}")
         return tuple(self.h(psi, k) for k in range(order + 1))
 
     def boundary(self, psi: np.ndarray) -> np.ndarray:
@@ -140,7 +143,9 @@ class Ellipse(SupportShape):
         return self.h_orders(psi, order)[order]
 
     def h_orders(self, psi, order):
-        """Return h and its derivatives up to ``order`` (at most 3) from one pass of the chain."""
+        """Return h and its derivatives up to ``order`` (0..3) from one pass of the chain."""
+        if not 0 <= order <= 3:
+            raise ValueError(f"order must be 0..3, got {order}")
         psi = np.asarray(psi, dtype=float)
         c2 = np.cos(2 * psi)
         s2 = np.sin(2 * psi)

@@ -11,9 +11,10 @@ differences, the clearance against brute-force distances.
 """
 
 import numpy as np
+import pytest
 
 from planner import arms, reach
-from planner.shapes import Ellipse
+from planner.shapes import Circle, Ellipse
 
 A, B = 0.10, 0.06
 ELLIPSE = Ellipse(A, B)
@@ -99,3 +100,11 @@ def test_ellipse_link_clearance_in_blocks_against_brute_force_distances():
         depth = np.maximum(depth, np.where(inside, d, -np.inf))
     assert np.isfinite(depth).all()
     np.testing.assert_allclose(got[o], -depth, atol=3e-5)
+
+
+@pytest.mark.parametrize("order", [-1, 4])
+def test_h_orders_refuses_an_order_h_refuses(order):
+    """h and h_orders agree on the orders they accept: 0..3, for the disc and the ellipse."""
+    for shape in (Circle(0.11), Ellipse(0.11, 0.07)):
+        with pytest.raises(ValueError, match=f"order must be 0..3, got {order}"):
+            shape.h_orders(np.array([0.3]), order)
