@@ -550,12 +550,12 @@ def render(scene: Scene, out_path: Path | str, fps: float = 25.0, speed: float =
         raise AnimationError(f"dpi {dpi} makes {size[0]}x{size[1]} pixel frames; an MP4 "
                              "(H.264, yuv420p) needs an even width and height (a dpi that "
                              "is a multiple of 5 gives them)")
-    bar = None
+    frames = blits = drawing.frames(times)
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(times), desc=f"animate {out_path.name}", unit="frame", leave=False,
-                   mininterval=0.5)
+        frames = tqdm(frames, total=len(times), desc=f"animate {out_path.name}", unit="frame",
+                      leave=False, mininterval=0.5)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     try:
         if suffix == ".mp4":
@@ -566,10 +566,8 @@ def render(scene: Scene, out_path: Path | str, fps: float = 25.0, speed: float =
                 codec="libx264", quality=None, macro_block_size=1, ffmpeg_log_level="error")
             sink.send(None)  # starts ffmpeg
             try:
-                for frame in drawing.frames(times):
+                for frame in frames:
                     sink.send(frame)
-                    if bar is not None:
-                        bar.update(1)
             finally:
                 sink.close()  # waits for ffmpeg, which prints its own errors
             if not (out_path.is_file() and out_path.stat().st_size > 0):
@@ -578,16 +576,15 @@ def render(scene: Scene, out_path: Path | str, fps: float = 25.0, speed: float =
             from PIL import Image
 
             images = []
-            for frame in drawing.frames(times):
+            for frame in frames:
                 im = Image.frombuffer("RGBA", size, frame.tobytes(), "raw", "RGBA", 0, 1)
                 images.append(im if im.getextrema()[3][0] < 255 else im.convert("RGB"))
-                if bar is not None:
-                    bar.update(1)
             images[0].save(out_path, save_all=True, append_images=images[1:],
                            duration=int(1000 / fps), loop=0)
     finally:
-        if bar is not None:
-            bar.close()
+        if frames is not blits:
+            frames.close()  # the progress bar
+        blits.close()  # the moving artists are drawn normally again, however this ended
     return AnimationInfo(path=out_path, frames=len(times), fps=fps, speed=speed,
                          duration=len(times) / fps, times=times)
 

@@ -136,10 +136,9 @@ class Ellipse(SupportShape):
 
         With u = h^2 = p + q cos 2 psi, p = (a^2 + b^2) / 2, q = (a^2 - b^2) / 2, the
         derivatives follow from u = h^2: 2 h h' = u', 2 h h'' = u'' - 2 h'^2 and
-        2 h h^(3) = u^(3) - 6 h' h''. Raises ValueError for an order above 3.
+        2 h h^(3) = u^(3) - 6 h' h''. Raises ValueError for an order outside 0..3
+        (:meth:`h_orders` checks it).
         """
-        if not 0 <= order <= 3:
-            raise ValueError(f"order must be 0..3, got {order}")
         return self.h_orders(psi, order)[order]
 
     def h_orders(self, psi, order):
