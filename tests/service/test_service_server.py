@@ -38,7 +38,7 @@ ENV = {
     "ROLLING_CONTACTS_BODY_TIMEOUT_S": "0.5",
     "ROLLING_CONTACTS_MAX_HEADER_BYTES": "4096",
     "ROLLING_CONTACTS_LARGE_QUEUE": "1",
-    "ROLLING_CONTACTS_SHUTDOWN_TIMEOUT_S": "1",
+    "ROLLING_CONTACTS_SHUTDOWN_TIMEOUT_S": "0.5",
 }
 # The paper's 8001 samples on a per-sample conic backend: about 20 s of solving, so "large".
 SLOW = {**PAPER_PLAN, "backend": "cvxpy:ECOS"}
@@ -108,14 +108,18 @@ def _wait(predicate, what: str, tries: int = 600):
     raise AssertionError(f"never happened: {what}")
 
 
-def _idle_figures(server_proc: psutil.Process) -> tuple[int, float, float]:
-    """(server threads, RSS of server and solver processes [MB], CPU seconds in 0.3 s)."""
+def _footprint(server_proc: psutil.Process) -> tuple[int, float]:
+    """(server threads, RSS of server and solver processes [MB])."""
     procs = [server_proc, *server_proc.children(recursive=True)]
-    rss = sum(p.memory_info().rss for p in procs) / 1e6
+    return server_proc.num_threads(), sum(p.memory_info().rss for p in procs) / 1e6
+
+
+def _cpu_in_300_ms(server_proc: psutil.Process) -> float:
+    """CPU seconds that the server and its solver processes use in 0.3 s."""
+    procs = [server_proc, *server_proc.children(recursive=True)]
     cpu0 = sum(sum(p.cpu_times()[:2]) for p in procs)
     time.sleep(0.3)
-    cpu1 = sum(sum(p.cpu_times()[:2]) for p in procs if p.is_running())
-    return server_proc.num_threads(), rss, cpu1 - cpu0
+    return sum(sum(p.cpu_times()[:2]) for p in procs if p.is_running()) - cpu0
 
 
 def _stop_mid_solve(worker: psutil.Process) -> None:
@@ -160,7 +164,7 @@ def test_workers_ignore_a_service_package_in_the_working_directory(server, proje
 
 def test_504_kills_the_solver_and_the_server_returns_to_idle(server):
     url, proc, _ = server
-    threads0, rss0, _ = _idle_figures(proc)
+    threads0, rss0 = _footprint(proc)
     workers = _workers(proc)
     [old], [small] = workers["large"], workers["small"]
     assert old.nice() == min(19, small.nice() + 10)  # the large pool runs at lower priority
@@ -173,7 +177,7 @@ def test_504_kills_the_solver_and_the_server_returns_to_idle(server):
     _wait(lambda: _pools(url)["large"]["busy"] == 0, "replacement worker ready")
     [new] = _workers(proc)["large"]
     assert new.pid != old.pid
-    threads1, rss1, cpu1 = _idle_figures(proc)
+    (threads1, rss1), cpu1 = _footprint(proc), _cpu_in_300_ms(proc)
     assert threads1 <= threads0 + 1, (threads0, threads1)
     assert rss1 < rss0 + 100, (rss0, rss1)  # MB: the killed solve's memory is back
     assert cpu1 < 0.15, cpu1  # CPU seconds used by all processes in 0.3 s: idle
@@ -190,7 +194,7 @@ def test_abandoned_request_stops_its_work(server):
     _wait(lambda: gone(old), "the abandoned solve's process killed")
     _wait(lambda: _pools(url)["large"] == {"workers": 1, "busy": 0, "queued": 0},
           "replacement worker ready")
-    _, _, cpu = _idle_figures(proc)
+    cpu = _cpu_in_300_ms(proc)
     assert cpu < 0.15, cpu
 
 
@@ -320,5 +324,10 @@ def test_sigterm_is_graceful_and_exits_0(server):
     server_proc.send_signal(signal.SIGTERM)
     assert server_proc.wait(timeout=60) == 0, log.read_text()[-3000:]
     job["thread"].join(60)
-    gone = psutil.wait_procs(children, timeout=10)[1]
-    assert gone == [], f"solver processes left behind: {gone}"
+    # exited, though maybe not yet reaped: the forkserver and the resource tracker are
+    # orphans once the server has gone, and PID 1 reaps orphans when it gets round to it
+    for _ in range(200):  # bounded wait on state, as _wait
+        if not (left := [c for c in children if not gone(c)]):
+            break
+        time.sleep(0.05)
+    assert not left, f"solver processes left behind: {left}"
