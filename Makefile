@@ -28,8 +28,10 @@ browser:
 	    echo "installing Debian's chromium for the browser tests (needs root)"; \
 	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; }
 
+# Two xdist workers, and beside them, in a pytest process of their own, the modules that
+# mostly wait on a real server's timers (tests/run_suite.py says which and why).
 test: $(STAMP) browser
-	PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -q -n 2 --dist loadgroup
+	$(BIN)/python tests/run_suite.py
 
 bench: $(STAMP)
 	$(BIN)/python -m bench.bare_plan

@@ -116,7 +116,8 @@ def pytest_collection_finish(session) -> None:
 
 
 # The modules that use `live_server` carry this xdist group, so they run on one worker
-# and share its one server (xdist's --dist loadgroup).
+# and share its one server (xdist's --dist loadgroup). `make test` runs this group, and
+# the service-server one, in a pytest process beside the workers (tests/run_suite.py).
 LIVE_SERVER_GROUP = "live-server"
 
 

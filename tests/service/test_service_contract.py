@@ -37,7 +37,7 @@ from tests_service_helpers import (
 from planner.models import MAX_BACKEND_NAME
 from service.app import shut_down, warm_up
 
-pytestmark = pytest.mark.xdist_group("service-contract")  # one app per module
+pytestmark = pytest.mark.xdist_group("service-pools")  # one worker, one forkserver for the pools
 
 load_all_checks()
 ALL_CHECKS = CHECKS.get_all()

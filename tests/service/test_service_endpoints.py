@@ -20,6 +20,8 @@ from service.app import create_app, shut_down
 from service.routes.examples import ALLOCATION_EXAMPLES, HOLD, SHORT_PLAN
 from service.solve import run_solve
 
+pytestmark = pytest.mark.xdist_group("service-pools")  # one worker, one forkserver for the pools
+
 COLUMNS = ("phi1", "phi2", "phi1_dot", "phi2_dot", "f1", "f2", "f_cc", "contact1", "contact2")
 
 

@@ -18,6 +18,8 @@ from planner.encoding import (
 from planner.models import Plan
 from service.routes.plans import negotiate
 
+pytestmark = pytest.mark.xdist_group("service-pools")  # one worker, one forkserver for the pools
+
 SHORT = {"trajectory": {"kind": "sinusoid", "duration": 0.5, "rate": 200.0}}
 
 
