@@ -131,7 +131,7 @@ def _stop_mid_solve(worker: psutil.Process) -> None:
     the whole 1.5 s limit). Called before the solve can have ended (it takes about 20 s).
     """
     cpu0 = sum(worker.cpu_times()[:2])
-    _wait(lambda: sum(worker.cpu_times()[:2]) > cpu0 + 0.05, "the solve running", tries=1200)
+    _wait(lambda: sum(worker.cpu_times()[:2]) > cpu0 + 0.015, "the solve running", tries=1200)
     worker.send_signal(signal.SIGSTOP)
 
 
