@@ -36,6 +36,9 @@ BESIDE = (
     "tests/viewer/test_viewer_browser.py",
 )
 NO_TESTS = 5  # pytest's exit status when nothing was collected (or everything deselected)
+# pytest options whose value is the next argument (a value is not a path to refuse)
+VALUE_OPTIONS = {"-k", "-m", "-p", "-o", "-W", "-c", "--deselect", "--ignore", "--maxfail",
+                 "--tb", "--durations", "--basetemp", "--rootdir", "--junitxml"}
 
 
 def _pytest(*args: str) -> list[str]:
@@ -49,9 +52,16 @@ def exit_status(main: int, beside: int) -> int:
     return next(rc for rc in (main, beside) if rc not in (0, NO_TESTS))
 
 
+def paths_in(argv: list[str]) -> list[str]:
+    """The arguments that name test files or directories (not an option's value)."""
+    return [a for prev, a in zip(["", *argv], argv)
+            if not a.startswith("-") and prev not in VALUE_OPTIONS
+            and (ROOT / a.split("::")[0]).exists()]
+
+
 def main(argv: list[str]) -> int:
     """Run both halves at once; print the main half as it goes, then the other one."""
-    paths = [a for a in argv if not a.startswith("-") and (ROOT / a.split("::")[0]).exists()]
+    paths = paths_in(argv)
     if paths:
         print(f"run_suite.py takes pytest options only, not paths ({', '.join(paths)}): "
               "run pytest on them directly", file=sys.stderr)

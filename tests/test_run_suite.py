@@ -7,7 +7,7 @@ import re
 
 import pytest
 
-from tests.run_suite import BESIDE, NO_TESTS, ROOT, exit_status, main
+from tests.run_suite import BESIDE, NO_TESTS, ROOT, exit_status, main, paths_in
 
 GROUP = re.compile(r'xdist_group\((?:"(?:service-server|live-server)"|LIVE_SERVER_GROUP)\)')
 
@@ -41,3 +41,11 @@ def test_paths_are_refused_with_a_pointer_to_pytest(capsys):
     assert main(["tests/planner/test_encoding.py", "-x"]) == 4
     err = capsys.readouterr().err
     assert "tests/planner/test_encoding.py" in err and "pytest" in err
+    assert main(["tests"]) == 4  # a directory too
+    assert "tests" in capsys.readouterr().err
+
+
+def test_option_values_are_not_taken_for_paths():
+    assert paths_in(["-k", "tests", "-x", "-p", "tests", "--ignore", "tests/planner"]) == []
+    assert paths_in(["-x", "tests/planner", "tests/service/test_service_e2e.py::test_x"]) == [
+        "tests/planner", "tests/service/test_service_e2e.py::test_x"]
