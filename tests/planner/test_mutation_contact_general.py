@@ -9,6 +9,7 @@ fallback's objective is scale-free; continuation along a turning thin ellipse.
 
 import numpy as np
 import pytest
+from planner_helpers import assert_continued, converges_from_circle_guess
 
 from planner import contact_general as cg
 from planner.grasp import critical_force, e12, resultant
@@ -213,20 +214,11 @@ def test_continuation_takes_the_root_next_to_the_converged_neighbour():
     """At phi_O = 1.0 rad Newton from the circle guess misses the root; it is then continued
     from the converged sample before it (a trajectory stays on one branch)."""
     f_r, m_r, f_cc, phi_o = _turning(0.05)
-    from planner.contact_circle import circle_closed_form
-
-    g = circle_closed_form(f_r, f_cc)
-    z0 = np.column_stack([g.phi1, g.phi2, g.force1, g.force2])
-    _, ok, _ = cg._solve_exact(THIN, z0, f_r[0], m_r[0], f_cc[0], phi_o[0])
-    assert ok.tolist() == [True] * 5 + [False] + [True] * 3
+    assert converges_from_circle_guess(THIN, f_r, m_r, f_cc, phi_o) == [True] * 5 + [False] + [
+        True] * 3
     plan = cg.general_shape(THIN, f_r, m_r, f_cc, phi_o, np.arange(9) * 0.01)
     assert plan.exact.all()
-    z4 = np.array([[plan.phi1[4], plan.phi2[4], plan.force1[4], plan.force2[4]]])
-    s = slice(5, 6)
-    zc, okc, _ = cg._solve_exact(THIN, z4, f_r[0][s], m_r[0][s], f_cc[0][s], phi_o[0][s])
-    assert okc[0]
-    np.testing.assert_allclose([plan.phi1[5], plan.phi2[5], plan.force1[5], plan.force2[5]],
-                               zc[0], atol=1e-12)
+    assert_continued(THIN, plan, f_r, m_r, f_cc, phi_o, i=5, j=4)
 
 
 def _disc_split_angle(R, phi1, phi2, fr, mr, fc):

@@ -12,6 +12,7 @@ and forces, compute the load they balance), so the planner's answer is known exa
 
 import numpy as np
 import pytest
+from planner_helpers import assert_continued, converges_from_circle_guess
 
 from planner import contact_general as cg
 from planner.contact_circle import circle_closed_form
@@ -135,18 +136,10 @@ def test_a_first_sample_the_guess_misses_is_continued_backwards_from_its_neighbo
     fr = np.column_stack([z, np.full(n, 4.2)])
     f_r, m_r, f_cc = (fr, 0 * fr, 0 * fr), (np.full(n, 0.05), z, z), (np.full(n, 10.0), z, z)
     phi_o = (np.array([1.0, 0.8]), z, z)
-    g = circle_closed_form(f_r, f_cc)
-    z0 = np.column_stack([g.phi1, g.phi2, g.force1, g.force2])
-    assert cg._solve_exact(shape, z0, f_r[0], m_r[0], f_cc[0], phi_o[0])[1].tolist() == [
-        False, True]
+    assert converges_from_circle_guess(shape, f_r, m_r, f_cc, phi_o) == [False, True]
     plan = cg.general_shape(shape, f_r, m_r, f_cc, phi_o, np.array([0.0, 0.01]))
     assert plan.exact.all()
-    z1 = np.array([[plan.phi1[1], plan.phi2[1], plan.force1[1], plan.force2[1]]])
-    s = slice(0, 1)
-    zc, okc, _ = cg._solve_exact(shape, z1, f_r[0][s], m_r[0][s], f_cc[0][s], phi_o[0][s])
-    assert okc[0]
-    np.testing.assert_allclose([plan.phi1[0], plan.phi2[0], plan.force1[0], plan.force2[0]],
-                               zc[0], atol=1e-12)
+    assert_continued(shape, plan, f_r, m_r, f_cc, phi_o, i=0, j=1)
 
 
 def test_a_moment_no_squeeze_can_hold_keeps_the_moment_free_contacts_flagged():
