@@ -52,6 +52,16 @@ def exit_status(main: int, beside: int) -> int:
     return next(rc for rc in (main, beside) if rc not in (0, NO_TESTS))
 
 
+def _settle(proc: subprocess.Popen) -> int:
+    """Wait for a half that was interrupted too to tear down (its servers, its browser;
+    at most 30 s), then stop it; its exit status."""
+    try:
+        return proc.wait(timeout=30)
+    except (subprocess.TimeoutExpired, KeyboardInterrupt):
+        proc.terminate()
+        return proc.wait()
+
+
 def paths_in(argv: list[str]) -> list[str]:
     """The arguments that name test files or directories (not an option's value)."""
     return [a for prev, a in zip(["", *argv], argv)
@@ -71,16 +81,13 @@ def main(argv: list[str]) -> int:
         beside = subprocess.Popen(
             _pytest("-o", "cache_dir=.pytest_cache/beside", *argv, *BESIDE),
             cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
+        workers = subprocess.Popen(
+            _pytest("-n", "2", "--dist", "loadgroup", *(f"--ignore={m}" for m in BESIDE), *argv),
+            cwd=ROOT, env=env)
         try:
-            main_rc = subprocess.call(
-                _pytest("-n", "2", "--dist", "loadgroup",
-                        *(f"--ignore={m}" for m in BESIDE), *argv),
-                cwd=ROOT, env=env)
-            beside_rc = beside.wait()
-        finally:
-            if beside.poll() is None:  # interrupted: stop the other half too
-                beside.terminate()
-                beside.wait()
+            main_rc, beside_rc = workers.wait(), beside.wait()
+        except KeyboardInterrupt:  # Ctrl-C reached both halves too: let them end their runs
+            main_rc, beside_rc = _settle(workers), _settle(beside)
         log.seek(0)
         print(f"\n--- beside the workers: {' '.join(BESIDE)}", flush=True)
         sys.stdout.buffer.write(log.read())
