@@ -45,6 +45,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.bench_agreement --seed 1
 	$(BIN)/python -m bench.bench_cvxpy_thin
 	$(BIN)/python -m bench.bench_clearance
+	$(BIN)/python -m bench.bench_branch
 	$(BIN)/python -m bench.bench_contact_general
 	$(BIN)/python -m bench.bench_animate
 	$(BIN)/python -m bench.bench_cli_error

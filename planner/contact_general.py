@@ -3,7 +3,9 @@
 Newton's method on (31)-(33) for (phi_1, phi_2, |f_1|, |f_2|), vectorised
 across samples from the circle closed form at the shape's mean radius, then
 continuation along the trajectory (warm start from the neighbouring converged
-sample) and a multi-start for samples the batch pass missed. Where no root
+sample) and a multi-start for samples the batch pass missed; where the root nearest
+the circle guess changes branch along the trajectory, the branch the plan is on is
+continued instead (the palms cannot jump). Where no root
 exists, the contact pair that minimises the larger friction angle within a
 bounded box is used and the sample is flagged ``no_exact_solution``. See
 :mod:`planner.contact_location` for the equations.
@@ -20,6 +22,8 @@ from planner.shapes import Circle, SupportShape
 
 NEWTON_TOL = 1e-13  # residual relative to the load scale [-]
 NEWTON_MAX_ITER = 50
+BRANCH_SLACK = 0.05  # a palm may step this much more than its circle guess and phi_O [rad]
+BRANCH_BLOCK = 64  # samples continued at once along a branch
 
 
 def contact_geometry(shape: SupportShape, phi, phi_o):
@@ -271,6 +275,67 @@ def minimax_contacts(shape, z0, f_r, m_r, f_cc, phi_o, box=MINIMAX_BOX, levels=8
     return cand if v < best_val else best
 
 
+def _step(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per row, the larger of the two palm-angle changes from a to b, wrapped to [0, pi] [rad]."""
+    return np.abs(np.angle(np.exp(1j * (b[..., :2] - a[..., :2])))).max(axis=-1)
+
+
+def _one_branch(shape, z, exact, crit, z0, fr, mr, fc, po) -> None:
+    """Keep consecutive exact samples on one branch of roots (updates z and crit in place).
+
+    The batch and the multi-start take at each sample the root nearest the circle guess.
+    Where the object turns, the nearest root can change branch: an ellipse of 0.14 x 0.08 m
+    turned by pi rad in 400 steps jumps 1.56 rad between two samples, although the branch it
+    was on goes on through the whole turn. A sample that steps further from the one before
+    than its circle guess does, plus the object's own turn and ``BRANCH_SLACK``, starts a
+    continuation of the branch (:func:`_follow`).
+    """
+    n = len(z)
+    allowed = _step(z0[:-1], z0[1:]) + np.abs(np.diff(po)) + BRANCH_SLACK
+    i = 1
+    while i < n:
+        far = np.flatnonzero(exact[i - 1:-1] & exact[i:]
+                             & (_step(z[i - 1:-1], z[i:]) > allowed[i - 1:]))
+        if not len(far):
+            return
+        i = _follow(shape, z, exact, crit, allowed, i + int(far[0]), fr, mr, fc, po)
+
+
+def _follow(shape, z, exact, crit, allowed, i, fr, mr, fc, po) -> int:
+    """Continue the branch of sample i - 1 over i, i + 1, ...; return where to scan on.
+
+    Newton runs on blocks of ``BRANCH_BLOCK`` samples at once, each started from the line
+    through the branch's last two roots (a predictor), and a block's roots are kept while
+    each steps no more than allowed from the one before. Where the prediction misses, one
+    sample is continued from the root before it and kept if it is exact (Eqs. (31)-(34))
+    and nearer than the batch root. The continuation ends where the batch root is back on
+    the branch, at a sample with no exact root, or where the branch ends (that jump stays).
+    """
+    n = len(z)
+    while i < n and exact[i] and _step(z[i - 1], z[i]) > allowed[i - 1]:
+        m = min(BRANCH_BLOCK, n - i)
+        slope = z[i - 1] - z[i - 2]
+        slope[:2] = np.angle(np.exp(1j * slope[:2]))
+        starts = z[i - 1] + np.arange(1, m + 1)[:, None] * slope
+        s = slice(i, i + m)
+        zb, okb, cb = _solve_exact(shape, starts, fr[s], mr[s], fc[s], po[s])
+        for q in range(m):
+            if not exact[i] or _step(z[i - 1], z[i]) <= allowed[i - 1]:
+                return i  # no root here, or the batch root is back on the branch
+            if okb[q] and _step(z[i - 1], zb[q]) <= allowed[i - 1]:
+                z[i], crit[i] = zb[q], cb[q]
+                i += 1
+                continue
+            s = slice(i, i + 1)
+            zi, oi, ci = _solve_exact(shape, z[i - 1:i], fr[s], mr[s], fc[s], po[s])
+            if not (oi[0] and _step(z[i - 1], zi[0]) < _step(z[i - 1], z[i])):
+                return i + 1  # the branch ends: the jump stays
+            z[i], crit[i] = zi[0], ci[0]
+            i += 1
+            break  # a new block, predicted from here
+    return i
+
+
 def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, t=None) -> ContactPlan:
     """Solve Eqs. (31)-(34) for every sample; see the module docstring.
 
@@ -279,7 +344,9 @@ def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, t=None) -> Contact
        mean radius, with contact 1 and then contact 2 as the critical contact.
     2. Continuation: samples the batch missed are retried in trajectory order
        from their converged neighbour.
-    3. Samples with no root (flagged not exact): the bounded minimax contacts of
+    3. One branch: where an exact sample jumps from the one before, the branch before
+       it is continued (:func:`_one_branch`).
+    4. Samples with no root (flagged not exact): the bounded minimax contacts of
        :func:`minimax_contacts`. (A circle never comes here: :func:`plan_contacts`
        gives it the closed form.)
     Rates come from the implicit-function theorem, J_z z_dot = -(dr/dp) p_dot,
@@ -324,6 +391,7 @@ def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, t=None) -> Contact
         crit[missing[got]] = cr[rows[got]]
         exact[missing[got]] = True
         missing = np.flatnonzero(~exact)
+    _one_branch(shape, z, exact, crit, z0, fr, mr, fc, po)
     for i in missing.tolist():  # bounded minimax around the moment-free plan
         p = minimax_contacts(shape, z0[i, :2], fr[i], mr[i], fc[i], po[i])
         z[i, :2] = p if p is not None else z0[i, :2]

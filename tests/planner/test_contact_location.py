@@ -11,6 +11,7 @@ import planner
 from planner.contact_location import (
     contact_geometry,
     cross2,
+    general_shape,
     residual_and_jacobian,
 )
 from planner.shapes import Ellipse
@@ -267,3 +268,36 @@ def test_property_ellipse_static_grasp_satisfies_eq31_34_or_has_no_root(a, b, ph
         roots = _roots_by_search(Ellipse(a, b), plan.array("resultant_force")[0],
                                  plan.array("resultant_moment")[0], fcc, phi_o)
         assert roots == [], f"the planner missed the roots (phi1, phi2, F1, F2) {roots}"
+
+
+def test_a_turning_ellipse_keeps_its_contacts_on_one_branch():
+    """A 0.14 x 0.08 m ellipse turned by pi rad in 1 s (400 steps of 2.5 ms) under a constant
+    4.2 N load, f_cc^d = 10 N. The root nearest the circle guess changes branch twice on the
+    way (the palms jumped 1.48 and 1.56 rad between two samples, and the critical contact
+    swapped), while the branch the plan is on goes on through the whole turn. The plan must
+    stay on it: every sample exact by Eqs. (31)-(34), no palm stepping more than twice the
+    object's own turn, and the rates the derivative of the angles."""
+    shape = Ellipse(0.14, 0.08)
+    n = 401
+    t = np.linspace(0.0, 1.0, n)
+    z = np.zeros(n)
+    fr = np.column_stack([z, np.full(n, 4.2)])
+    po = (np.pi * t, np.full(n, np.pi), z)
+    plan = general_shape(shape, (fr, 0 * fr, 0 * fr), (z, z, z), (np.full(n, 10.0), z, z), po, t)
+    assert plan.exact.all()
+    phi = np.column_stack([plan.phi1, plan.phi2])
+    assert np.abs(np.diff(phi, axis=0)).max() < 2 * np.pi / (n - 1)
+    # Eqs. (31)-(34) from the boundary points (rho x n), not from the planner's h'
+    n1, rho1, *_ = contact_geometry(shape, plan.phi1, po[0])
+    n2, rho2, *_ = contact_geometry(shape, plan.phi2, po[0])
+    f1, f2 = plan.force1[:, None] * n1, plan.force2[:, None] * n2
+    assert np.abs(f1 + f2 - fr).max() < 1e-9  # Eq. (31) [N]
+    moment = cross2(rho1, f1) + cross2(rho2, f2)
+    assert np.abs(moment).max() < 1e-10  # Eq. (32), m_r = 0 [N m]
+    e = (rho2 - rho1) / np.linalg.norm(rho2 - rho1, axis=1)[:, None]
+    a1, a2 = np.einsum("ij,ij->i", f1, e), -np.einsum("ij,ij->i", f2, e)
+    assert np.abs(np.minimum(a1, a2) - 10.0).max() < 1e-9  # Eq. (33) [N]
+    assert plan.force1.min() > 0 and plan.force2.min() > 0  # pushing (Eq. (34) holds above)
+    for col, rate in ((plan.phi1, plan.phi1_dot), (plan.phi2, plan.phi2_dot)):
+        np.testing.assert_allclose(rate[1:-1], (col[2:] - col[:-2]) / (2 * (t[1] - t[0])),
+                                   atol=1e-4)  # rad/s
