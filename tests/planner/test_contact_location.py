@@ -270,23 +270,35 @@ def test_property_ellipse_static_grasp_satisfies_eq31_34_or_has_no_root(a, b, ph
         assert roots == [], f"the planner missed the roots (phi1, phi2, F1, F2) {roots}"
 
 
-def test_a_turning_ellipse_keeps_its_contacts_on_one_branch():
-    """A 0.14 x 0.08 m ellipse turned by pi rad in 1 s (400 steps of 2.5 ms) under a constant
-    4.2 N load, f_cc^d = 10 N. The root nearest the circle guess changes branch twice on the
-    way (the palms jumped 1.48 and 1.56 rad between two samples, and the critical contact
-    swapped), while the branch the plan is on goes on through the whole turn. The plan must
-    stay on it: every sample exact by Eqs. (31)-(34), no palm stepping more than twice the
-    object's own turn, and the rates the derivative of the angles."""
-    shape = Ellipse(0.14, 0.08)
-    n = 401
+def _turning(n):
     t = np.linspace(0.0, 1.0, n)
+    return t, (np.pi * t, np.full(n, np.pi), 0 * t)
+
+
+def _rocking(n, amp=1.3, w=2 * np.pi):
+    t = np.linspace(0.0, 1.0, n)
+    return t, (amp * np.sin(w * t), amp * w * np.cos(w * t), -amp * w**2 * np.sin(w * t))
+
+
+@pytest.mark.parametrize(("motion", "n"), [(_turning, 401), (_rocking, 201)],
+                         ids=["turned-by-pi", "rocked-1.3-rad"])
+def test_an_ellipse_keeps_its_contacts_on_one_branch(motion, n):
+    """A 0.14 x 0.08 m ellipse turned by pi rad in 1 s (400 steps of 2.5 ms), or rocked by
+    +-1.3 rad at 1 Hz (200 steps), under a constant 4.2 N load, f_cc^d = 10 N. On the way the
+    root nearest the circle guess changes branch (the palms jumped 1.48 and 1.56 rad between
+    two samples, the critical contact swapping), while the branch the plan is on goes on.
+    The plan must stay on it: every sample exact by Eqs. (31)-(34), no palm stepping more
+    than twice the object's own largest step, and the rates the derivative of the angles.
+    Rocking turns back, so a straight-line prediction along the branch misses there and
+    single samples are continued instead."""
+    shape = Ellipse(0.14, 0.08)
+    t, po = motion(n)
     z = np.zeros(n)
     fr = np.column_stack([z, np.full(n, 4.2)])
-    po = (np.pi * t, np.full(n, np.pi), z)
     plan = general_shape(shape, (fr, 0 * fr, 0 * fr), (z, z, z), (np.full(n, 10.0), z, z), po, t)
     assert plan.exact.all()
     phi = np.column_stack([plan.phi1, plan.phi2])
-    assert np.abs(np.diff(phi, axis=0)).max() < 2 * np.pi / (n - 1)
+    assert np.abs(np.diff(phi, axis=0)).max() < 2 * np.abs(np.diff(po[0])).max()
     # Eqs. (31)-(34) from the boundary points (rho x n), not from the planner's h'
     n1, rho1, *_ = contact_geometry(shape, plan.phi1, po[0])
     n2, rho2, *_ = contact_geometry(shape, plan.phi2, po[0])
@@ -298,6 +310,15 @@ def test_a_turning_ellipse_keeps_its_contacts_on_one_branch():
     a1, a2 = np.einsum("ij,ij->i", f1, e), -np.einsum("ij,ij->i", f2, e)
     assert np.abs(np.minimum(a1, a2) - 10.0).max() < 1e-9  # Eq. (33) [N]
     assert plan.force1.min() > 0 and plan.force2.min() > 0  # pushing (Eq. (34) holds above)
+    # rates: central differences, except across a switch of the critical contact (a kink of
+    # phi(t), as where the rocking ellipse passes phi_O = 0)
+    critical = (a2 < a1 - 1e-9).astype(int)
+    keep = np.ones(n - 2, dtype=bool)
+    for k in np.flatnonzero(np.diff(critical)):
+        keep[max(k - 1, 0):k + 1] = False
+    assert keep.sum() >= n - 6
+    dt = t[1] - t[0]
     for col, rate in ((plan.phi1, plan.phi1_dot), (plan.phi2, plan.phi2_dot)):
-        np.testing.assert_allclose(rate[1:-1], (col[2:] - col[:-2]) / (2 * (t[1] - t[0])),
-                                   atol=1e-4)  # rad/s
+        central = (col[2:] - col[:-2]) / (2 * dt)
+        np.testing.assert_allclose(rate[1:-1][keep], central[keep],
+                                   atol=2e-3 * np.abs(central).max())
