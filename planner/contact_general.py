@@ -314,7 +314,8 @@ def _follow(shape, z, exact, crit, allowed, i, fr, mr, fc, po) -> int:
     n = len(z)
     while i < n and exact[i] and _step(z[i - 1], z[i]) > allowed[i - 1]:
         m = min(BRANCH_BLOCK, n - i)
-        slope = z[i - 1] - z[i - 2]
+        # the predictor's slope; none at the first sample or after a sample with no root
+        slope = z[i - 1] - z[i - 2] if i >= 2 and exact[i - 2] else np.zeros(4)
         slope[:2] = np.angle(np.exp(1j * slope[:2]))
         starts = z[i - 1] + np.arange(1, m + 1)[:, None] * slope
         s = slice(i, i + m)
