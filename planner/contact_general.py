@@ -275,9 +275,14 @@ def minimax_contacts(shape, z0, f_r, m_r, f_cc, phi_o, box=MINIMAX_BOX, levels=8
     return cand if v < best_val else best
 
 
+def _wrapped(d):
+    """Angle differences wrapped to [-pi, pi] [rad]."""
+    return np.angle(np.exp(1j * d))
+
+
 def _step(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Per row, the larger of the two palm-angle changes from a to b, wrapped to [0, pi] [rad]."""
-    return np.abs(np.angle(np.exp(1j * (b[..., :2] - a[..., :2])))).max(axis=-1)
+    return np.abs(_wrapped(b[..., :2] - a[..., :2])).max(axis=-1)
 
 
 def _one_branch(shape, z, exact, crit, z0, fr, mr, fc, po) -> None:
@@ -316,7 +321,7 @@ def _follow(shape, z, exact, crit, allowed, i, fr, mr, fc, po) -> int:
         m = min(BRANCH_BLOCK, n - i)
         # the predictor's slope; none at the first sample or after a sample with no root
         slope = z[i - 1] - z[i - 2] if i >= 2 and exact[i - 2] else np.zeros(4)
-        slope[:2] = np.angle(np.exp(1j * slope[:2]))
+        slope[:2] = _wrapped(slope[:2])
         starts = z[i - 1] + np.arange(1, m + 1)[:, None] * slope
         s = slice(i, i + m)
         zb, okb, cb = _solve_exact(shape, starts, fr[s], mr[s], fc[s], po[s])
@@ -383,7 +388,7 @@ def general_shape(shape: SupportShape, f_r, m_r, f_cc, phi_o, t=None) -> Contact
         zs = z0[idx].copy()
         zs[:, :2] += np.tile(starts, (len(missing), 1))
         zr, okr, cr = _solve_exact(shape, zs, fr[idx], mr[idx], fc[idx], po[idx])
-        dist = np.where(okr, np.abs(np.angle(np.exp(1j * (zr[:, :2] - z0[idx, :2])))).sum(1),
+        dist = np.where(okr, np.abs(_wrapped(zr[:, :2] - z0[idx, :2])).sum(1),
                         np.inf).reshape(len(missing), S)
         pick = np.argmin(dist, axis=1)
         got = np.isfinite(dist[np.arange(len(missing)), pick])
